@@ -1,0 +1,1 @@
+//! Simulations of the study's experiments (chapters 3-4).

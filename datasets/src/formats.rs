@@ -1,0 +1,1 @@
+//! Interchange formats (under construction by the lead).

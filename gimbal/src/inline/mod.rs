@@ -1,0 +1,1 @@
+//! In-line flow-sensor (micro-hydro turbine) signal model and alarm detector.

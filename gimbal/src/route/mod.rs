@@ -1,0 +1,1 @@
+//! Orchard route planner (battery- and wind-aware).

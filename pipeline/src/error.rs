@@ -1,0 +1,10 @@
+//! The crate's error type.
+
+/// Everything that can go wrong in `orchard-pipeline`.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// Reading or writing a file failed.
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+}

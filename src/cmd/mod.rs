@@ -1,0 +1,19 @@
+//! One module per subcommand family. Each exposes clap `Args` structs and
+//! `run*` functions returning `anyhow::Result<ExitCode>`.
+
+#[cfg(feature = "vision")]
+pub mod dataset;
+#[cfg(feature = "gimbal")]
+pub mod gimbal;
+#[cfg(feature = "vision")]
+pub mod inspect;
+#[cfg(feature = "gimbal")]
+pub mod route;
+#[cfg(feature = "controls")]
+pub mod shi;
+#[cfg(feature = "controls")]
+pub mod sip;
+#[cfg(feature = "vision")]
+pub mod stitch;
+
+pub mod util;
