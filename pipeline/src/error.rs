@@ -4,6 +4,10 @@
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
+    // ---- video, stitching, registration ----
+
+    // ---- classification, reports, inspect ----
+
     /// Reading or writing a file failed.
     #[error(transparent)]
     Io(#[from] std::io::Error),

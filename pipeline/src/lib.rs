@@ -3,3 +3,11 @@
 
 pub mod error;
 pub use error::Error;
+
+// ---- frame extraction, stitching, registration (issue 3) ----
+
+// ---- classification, reports, inspect/batch/eval (issue 4) ----
+pub mod classify;
+pub mod eval;
+pub mod inspect;
+pub mod report;
