@@ -1,1 +1,552 @@
-//! (module under construction)
+//! Linear time-invariant systems: state space (SISO and MIMO), transfer functions,
+//! conversions and poles.
+//!
+//! Polynomials are coefficient vectors in **descending** powers, as in MATLAB and
+//! python-control: `[1.0, 3.0, 2.0]` is `s^2 + 3 s + 2`.
+
+use nalgebra::DMatrix;
+use num_complex::Complex64;
+
+use crate::Error;
+
+/// Relative tolerance under which leading polynomial coefficients count as zero.
+pub(crate) const POLY_TRIM_REL_TOL: f64 = 1e-10;
+/// Convergence tolerance of the Schur iteration used for eigenvalues.
+const SCHUR_EPS: f64 = 1e-14;
+/// Iteration cap of the Schur iteration (0 would mean "no cap" in nalgebra).
+const SCHUR_MAX_ITER: usize = 10_000;
+
+/// Whether a system is continuous or sampled.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Timebase {
+    /// Continuous time (`s` domain).
+    Continuous,
+    /// Discrete time (`z` domain) with the given sampling period.
+    Discrete {
+        /// Sampling period in seconds.
+        period_s: f64,
+    },
+}
+
+/// A state-space system `x' = A x + B u, y = C x + D u` (or `x[k+1] = ...` when discrete).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StateSpace {
+    /// State matrix, n x n.
+    pub a: DMatrix<f64>,
+    /// Input matrix, n x m.
+    pub b: DMatrix<f64>,
+    /// Output matrix, p x n.
+    pub c: DMatrix<f64>,
+    /// Feedthrough matrix, p x m.
+    pub d: DMatrix<f64>,
+    /// Continuous or discrete.
+    pub timebase: Timebase,
+}
+
+impl StateSpace {
+    /// A continuous-time system; checks that the four matrices fit together.
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] if A is not square or B, C, D do not match it,
+    /// [`Error::InvalidArgument`] if an entry is not finite.
+    ///
+    /// # Example
+    /// ```
+    /// use nalgebra::DMatrix;
+    /// use orchard_controls::lti::StateSpace;
+    /// let sys = StateSpace::new(
+    ///     DMatrix::from_row_slice(1, 1, &[-1.0]),
+    ///     DMatrix::from_row_slice(1, 1, &[1.0]),
+    ///     DMatrix::from_row_slice(1, 1, &[1.0]),
+    ///     DMatrix::zeros(1, 1),
+    /// )?;
+    /// assert_eq!(sys.poles()[0].re, -1.0);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn new(
+        a: DMatrix<f64>,
+        b: DMatrix<f64>,
+        c: DMatrix<f64>,
+        d: DMatrix<f64>,
+    ) -> Result<Self, Error> {
+        Self::with_timebase(a, b, c, d, Timebase::Continuous)
+    }
+
+    /// A system with an explicit timebase; same checks as [`StateSpace::new`].
+    ///
+    /// # Errors
+    /// As [`StateSpace::new`], plus [`Error::InvalidPeriod`] for a bad discrete period.
+    pub fn with_timebase(
+        a: DMatrix<f64>,
+        b: DMatrix<f64>,
+        c: DMatrix<f64>,
+        d: DMatrix<f64>,
+        timebase: Timebase,
+    ) -> Result<Self, Error> {
+        let n = a.nrows();
+        let mismatch = |what: String| Err(Error::DimensionMismatch { what });
+        if a.ncols() != n {
+            return mismatch(format!("A must be square, got {}x{}", n, a.ncols()));
+        }
+        if b.nrows() != n {
+            return mismatch(format!(
+                "B must have {n} rows (A is {n}x{n}), got {}",
+                b.nrows()
+            ));
+        }
+        if c.ncols() != n {
+            return mismatch(format!(
+                "C must have {n} columns (A is {n}x{n}), got {}",
+                c.ncols()
+            ));
+        }
+        if d.nrows() != c.nrows() || d.ncols() != b.ncols() {
+            return mismatch(format!(
+                "D must be {}x{} (outputs x inputs), got {}x{}",
+                c.nrows(),
+                b.ncols(),
+                d.nrows(),
+                d.ncols()
+            ));
+        }
+        if b.ncols() == 0 || c.nrows() == 0 {
+            return mismatch("a system needs at least one input and one output".into());
+        }
+        if [&a, &b, &c, &d]
+            .iter()
+            .any(|m| m.iter().any(|v| !v.is_finite()))
+        {
+            return Err(Error::InvalidArgument {
+                what: "state-space matrices contain a non-finite entry".into(),
+            });
+        }
+        if let Timebase::Discrete { period_s } = timebase
+            && !(period_s.is_finite() && period_s > 0.0)
+        {
+            return Err(Error::InvalidPeriod { period_s });
+        }
+        Ok(Self {
+            a,
+            b,
+            c,
+            d,
+            timebase,
+        })
+    }
+
+    /// Number of states n.
+    pub fn order(&self) -> usize {
+        self.a.nrows()
+    }
+
+    /// Number of inputs m.
+    pub fn inputs(&self) -> usize {
+        self.b.ncols()
+    }
+
+    /// Number of outputs p.
+    pub fn outputs(&self) -> usize {
+        self.c.nrows()
+    }
+
+    /// Poles: the eigenvalues of A (continuous: `s` plane; discrete: `z` plane).
+    ///
+    /// Sorted by decreasing real part, then imaginary part. Returns an empty vector
+    /// for a static gain. If the Schur iteration does not converge (practically
+    /// never for finite matrices) the result is NaN-filled; use
+    /// [`StateSpace::try_poles`] to get an error instead.
+    ///
+    /// See also [`crate::zeros::transmission_zeros`].
+    pub fn poles(&self) -> Vec<Complex64> {
+        self.try_poles()
+            .unwrap_or_else(|_| vec![Complex64::new(f64::NAN, f64::NAN); self.order()])
+    }
+
+    /// Poles, with an error when the eigenvalue iteration fails.
+    ///
+    /// # Errors
+    /// [`Error::Numerical`] if the Schur iteration does not converge.
+    pub fn try_poles(&self) -> Result<Vec<Complex64>, Error> {
+        eigenvalues(&self.a)
+    }
+
+    /// True if every pole is strictly inside the stability region
+    /// (left half plane, or unit disc when discrete).
+    pub fn is_stable(&self) -> bool {
+        self.poles().iter().all(|p| match self.timebase {
+            Timebase::Continuous => p.re < 0.0,
+            Timebase::Discrete { .. } => p.norm() < 1.0,
+        })
+    }
+
+    /// Errors with [`Error::UnstablePlant`] unless the system is asymptotically stable;
+    /// `what` names the operation that needs stability.
+    ///
+    /// # Errors
+    /// See above.
+    pub fn require_stable(&self, what: &str) -> Result<(), Error> {
+        for p in self.try_poles()? {
+            let bad = match self.timebase {
+                Timebase::Continuous => p.re >= 0.0,
+                Timebase::Discrete { .. } => p.norm() >= 1.0,
+            };
+            if bad || !p.re.is_finite() {
+                return Err(Error::UnstablePlant {
+                    what: what.to_string(),
+                    pole: format_complex(p),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The single-output system made of output row `k` (0-based).
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] if `k` is not an output.
+    pub fn select_output(&self, k: usize) -> Result<Self, Error> {
+        if k >= self.outputs() {
+            return Err(Error::DimensionMismatch {
+                what: format!(
+                    "output {k} requested, system has {} outputs",
+                    self.outputs()
+                ),
+            });
+        }
+        Ok(Self {
+            a: self.a.clone(),
+            b: self.b.clone(),
+            c: self.c.rows(k, 1).into_owned(),
+            d: self.d.rows(k, 1).into_owned(),
+            timebase: self.timebase,
+        })
+    }
+
+    /// The transfer function from input `input` to output `output`.
+    ///
+    /// The denominator is the characteristic polynomial of A (no pole-zero
+    /// cancellation is done), the numerator is `det [[sI - A, -b], [c, d]]`,
+    /// obtained by evaluating that determinant on a circle and interpolating
+    /// (see [`crate::zeros`] for why).
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] for a bad channel, [`Error::Numerical`] if an
+    /// eigenvalue iteration fails.
+    pub fn to_tf(&self, output: usize, input: usize) -> Result<TransferFunction, Error> {
+        if output >= self.outputs() || input >= self.inputs() {
+            return Err(Error::DimensionMismatch {
+                what: format!(
+                    "channel ({output}, {input}) requested from a {}-output {}-input system",
+                    self.outputs(),
+                    self.inputs()
+                ),
+            });
+        }
+        let den = poly_from_roots(&self.try_poles()?);
+        let siso = Self {
+            a: self.a.clone(),
+            b: self.b.columns(input, 1).into_owned(),
+            c: self.c.rows(output, 1).into_owned(),
+            d: self.d.view((output, input), (1, 1)).into_owned(),
+            timebase: self.timebase,
+        };
+        let num = crate::zeros::rosenbrock_determinant_poly(&siso)?;
+        let mut num = trim_poly(&num);
+        if num.is_empty() {
+            num = vec![0.0];
+        }
+        Ok(TransferFunction {
+            num,
+            den,
+            timebase: self.timebase,
+        })
+    }
+}
+
+/// A SISO transfer function `num(s) / den(s)` (or in `z` when discrete).
+///
+/// Coefficients are in descending powers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TransferFunction {
+    /// Numerator coefficients, descending powers.
+    pub num: Vec<f64>,
+    /// Denominator coefficients, descending powers.
+    pub den: Vec<f64>,
+    /// Continuous or discrete.
+    pub timebase: Timebase,
+}
+
+impl TransferFunction {
+    /// A continuous-time transfer function. Leading zero coefficients are dropped.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for an empty or zero denominator or non-finite
+    /// coefficients.
+    pub fn new(num: Vec<f64>, den: Vec<f64>) -> Result<Self, Error> {
+        let num = strip_leading_zeros(&num);
+        let den = strip_leading_zeros(&den);
+        if den.is_empty() {
+            return Err(Error::InvalidArgument {
+                what: "the denominator is zero".into(),
+            });
+        }
+        if num.iter().chain(&den).any(|v| !v.is_finite()) {
+            return Err(Error::InvalidArgument {
+                what: "transfer function has a non-finite coefficient".into(),
+            });
+        }
+        let num = if num.is_empty() { vec![0.0] } else { num };
+        Ok(Self {
+            num,
+            den,
+            timebase: Timebase::Continuous,
+        })
+    }
+
+    /// Degree of the numerator.
+    pub fn num_degree(&self) -> usize {
+        self.num.len().saturating_sub(1)
+    }
+
+    /// Degree of the denominator.
+    pub fn den_degree(&self) -> usize {
+        self.den.len().saturating_sub(1)
+    }
+
+    /// Poles: the roots of the denominator.
+    ///
+    /// # Errors
+    /// [`Error::Numerical`] if the root finder fails.
+    pub fn poles(&self) -> Result<Vec<Complex64>, Error> {
+        poly_roots(&self.den)
+    }
+
+    /// Zeros: the roots of the numerator.
+    ///
+    /// # Errors
+    /// [`Error::Numerical`] if the root finder fails.
+    pub fn zeros(&self) -> Result<Vec<Complex64>, Error> {
+        poly_roots(&self.num)
+    }
+
+    /// Evaluates the transfer function at a complex point.
+    pub fn eval(&self, s: Complex64) -> Complex64 {
+        poly_eval_c(&self.num, s) / poly_eval_c(&self.den, s)
+    }
+
+    /// Controllable canonical state-space realisation (python-control's `tf2ss` form).
+    ///
+    /// # Errors
+    /// [`Error::ImproperTransferFunction`] if the numerator degree exceeds the
+    /// denominator degree.
+    pub fn to_ss(&self) -> Result<StateSpace, Error> {
+        if self.num_degree() > self.den_degree() && self.num.iter().any(|&v| v != 0.0) {
+            return Err(Error::ImproperTransferFunction {
+                num_degree: self.num_degree(),
+                den_degree: self.den_degree(),
+            });
+        }
+        let n = self.den_degree();
+        let lead = self.den[0];
+        let den: Vec<f64> = self.den.iter().map(|v| v / lead).collect();
+        let mut num = vec![0.0; n + 1 - self.num.len().min(n + 1)];
+        num.extend(self.num.iter().map(|v| v / lead));
+        let d0 = num[0];
+        let mut a = DMatrix::zeros(n, n);
+        let mut b = DMatrix::zeros(n, 1);
+        let mut c = DMatrix::zeros(1, n);
+        for j in 0..n {
+            a[(0, j)] = -den[j + 1];
+            c[(0, j)] = num[j + 1] - d0 * den[j + 1];
+        }
+        for i in 1..n {
+            a[(i, i - 1)] = 1.0;
+        }
+        if n > 0 {
+            b[(0, 0)] = 1.0;
+        }
+        let d = DMatrix::from_element(1, 1, d0);
+        StateSpace::with_timebase(a, b, c, d, self.timebase)
+    }
+}
+
+/// Eigenvalues of a real square matrix, sorted by decreasing real part then imaginary part.
+pub(crate) fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<Complex64>, Error> {
+    if a.nrows() == 0 {
+        return Ok(Vec::new());
+    }
+    let schur = nalgebra::linalg::Schur::try_new(a.clone(), SCHUR_EPS, SCHUR_MAX_ITER).ok_or_else(
+        || Error::Numerical {
+            what: "the Schur iteration for eigenvalues did not converge".into(),
+        },
+    )?;
+    let mut ev: Vec<Complex64> = schur.complex_eigenvalues().iter().copied().collect();
+    sort_complex(&mut ev);
+    Ok(ev)
+}
+
+/// Sorts by decreasing real part, then decreasing imaginary part.
+pub(crate) fn sort_complex(v: &mut [Complex64]) {
+    v.sort_by(|x, y| y.re.total_cmp(&x.re).then(y.im.total_cmp(&x.im)));
+}
+
+/// Formats a complex number as `a+bi`.
+pub fn format_complex(z: Complex64) -> String {
+    if z.im == 0.0 {
+        format!("{}", z.re)
+    } else {
+        format!("{}{:+}i", z.re, z.im)
+    }
+}
+
+/// Drops exactly-zero leading coefficients.
+pub(crate) fn strip_leading_zeros(p: &[f64]) -> Vec<f64> {
+    let first = p.iter().position(|&v| v != 0.0).unwrap_or(p.len());
+    p[first..].to_vec()
+}
+
+/// Drops leading coefficients that are negligible relative to the largest one.
+pub(crate) fn trim_poly(p: &[f64]) -> Vec<f64> {
+    let max = p.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    if max == 0.0 {
+        return Vec::new();
+    }
+    let first = p
+        .iter()
+        .position(|v| v.abs() > POLY_TRIM_REL_TOL * max)
+        .unwrap_or(p.len());
+    p[first..].to_vec()
+}
+
+/// Product of two polynomials (descending coefficients).
+pub fn poly_mul(p: &[f64], q: &[f64]) -> Vec<f64> {
+    if p.is_empty() || q.is_empty() {
+        return Vec::new();
+    }
+    let mut out = vec![0.0; p.len() + q.len() - 1];
+    for (i, a) in p.iter().enumerate() {
+        for (j, b) in q.iter().enumerate() {
+            out[i + j] += a * b;
+        }
+    }
+    out
+}
+
+/// Sum of two polynomials (descending coefficients).
+pub fn poly_add(p: &[f64], q: &[f64]) -> Vec<f64> {
+    let n = p.len().max(q.len());
+    let mut out = vec![0.0; n];
+    for (i, a) in p.iter().enumerate() {
+        out[n - p.len() + i] += a;
+    }
+    for (i, b) in q.iter().enumerate() {
+        out[n - q.len() + i] += b;
+    }
+    out
+}
+
+/// Evaluates a real polynomial at a complex point (Horner).
+pub fn poly_eval_c(p: &[f64], s: Complex64) -> Complex64 {
+    p.iter()
+        .fold(Complex64::new(0.0, 0.0), |acc, &c| acc * s + c)
+}
+
+/// The real monic polynomial with the given roots (complex roots should come in
+/// conjugate pairs; the imaginary rounding residue is dropped).
+pub fn poly_from_roots(roots: &[Complex64]) -> Vec<f64> {
+    let mut p = vec![Complex64::new(1.0, 0.0)];
+    for r in roots {
+        let mut next = vec![Complex64::new(0.0, 0.0); p.len() + 1];
+        for (i, c) in p.iter().enumerate() {
+            next[i] += c;
+            next[i + 1] -= c * r;
+        }
+        p = next;
+    }
+    p.iter().map(|c| c.re).collect()
+}
+
+/// Roots of a real polynomial (descending coefficients) as eigenvalues of its
+/// companion matrix; leading zeros are ignored. Sorted like [`StateSpace::poles`].
+///
+/// # Errors
+/// [`Error::Numerical`] if the eigenvalue iteration fails.
+pub fn poly_roots(p: &[f64]) -> Result<Vec<Complex64>, Error> {
+    let p = strip_leading_zeros(p);
+    if p.len() <= 1 {
+        return Ok(Vec::new());
+    }
+    let n = p.len() - 1;
+    let mut comp = DMatrix::zeros(n, n);
+    for j in 0..n {
+        comp[(0, j)] = -p[j + 1] / p[0];
+    }
+    for i in 1..n {
+        comp[(i, i - 1)] = 1.0;
+    }
+    eigenvalues(&comp)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn tf_to_ss_round_trip() -> Result<(), Error> {
+        // (s - 5) / ((s + 2)(s + 1)) = (s - 5) / (s^2 + 3 s + 2)
+        let tf = TransferFunction::new(vec![1.0, -5.0], vec![1.0, 3.0, 2.0])?;
+        let ss = tf.to_ss()?;
+        let poles = ss.poles();
+        assert_relative_eq!(poles[0].re, -1.0, epsilon = 1e-12);
+        assert_relative_eq!(poles[1].re, -2.0, epsilon = 1e-12);
+        let back = ss.to_tf(0, 0)?;
+        assert_eq!(back.num.len(), 2);
+        assert_relative_eq!(back.num[1] / back.num[0], -5.0, epsilon = 1e-10);
+        assert_relative_eq!(back.den[2], 2.0, epsilon = 1e-12);
+        // Frequency response agrees at an arbitrary point.
+        let s = Complex64::new(0.3, 1.7);
+        assert_relative_eq!((tf.eval(s) - back.eval(s)).norm(), 0.0, epsilon = 1e-12);
+        Ok(())
+    }
+
+    #[test]
+    fn biproper_tf_has_feedthrough() -> Result<(), Error> {
+        let tf = TransferFunction::new(vec![2.0, 1.0], vec![1.0, 3.0])?;
+        let ss = tf.to_ss()?;
+        assert_relative_eq!(ss.d[(0, 0)], 2.0);
+        assert_relative_eq!(ss.c[(0, 0)], 1.0 - 6.0);
+        Ok(())
+    }
+
+    #[test]
+    fn improper_tf_is_an_error() -> Result<(), Error> {
+        let tf = TransferFunction::new(vec![1.0, 0.0, 0.0], vec![1.0, 1.0])?;
+        assert!(matches!(
+            tf.to_ss(),
+            Err(Error::ImproperTransferFunction { .. })
+        ));
+        Ok(())
+    }
+
+    #[test]
+    fn dimension_mismatch_is_an_error() {
+        let r = StateSpace::new(
+            DMatrix::zeros(2, 2),
+            DMatrix::zeros(3, 1),
+            DMatrix::zeros(1, 2),
+            DMatrix::zeros(1, 1),
+        );
+        assert!(matches!(r, Err(Error::DimensionMismatch { .. })));
+    }
+
+    #[test]
+    fn roots_of_known_polynomial() -> Result<(), Error> {
+        let p = poly_mul(&[1.0, -5.0], &[1.0, 0.0, 1.0]);
+        let r = poly_roots(&p)?;
+        assert_relative_eq!(r[0].re, 5.0, epsilon = 1e-12);
+        assert_relative_eq!(r[1].im.abs(), 1.0, epsilon = 1e-12);
+        assert_relative_eq!(r[1].re, 0.0, epsilon = 1e-12);
+        Ok(())
+    }
+}

@@ -1,1 +1,211 @@
-//! (module under construction)
+//! Transmission zeros (SISO and square MIMO, finite zeros only) and the
+//! minimum-phase test.
+//!
+//! # Method, and why not QZ
+//! The finite zeros of a square system are the roots of the polynomial
+//! `z(s) = det P(s)`, `P(s) = [[sI - A, -B], [C, D]]` (the Rosenbrock system
+//! matrix), whose degree is at most n. nalgebra has no QZ (generalized Schur)
+//! decomposition, so instead of the pencil's generalized eigenvalues we sample
+//! `det P` at n + 1 points on a circle of radius `rho` (LU determinants), recover
+//! the coefficients by an inverse DFT (a unitary, perfectly conditioned map) and
+//! take the roots of the polynomial as companion-matrix eigenvalues. Coefficients
+//! that contribute less than [`crate::lti`]'s relative tolerance on that circle are
+//! zeros at infinity and are dropped. For the small plants of this crate (n <= ~10)
+//! this is accurate to ~1e-10; it gives the *invariant* zeros, which are the
+//! transmission zeros of a minimal realisation (no cancellation is attempted).
+//! For a continuous zero at s = 0 the sampled image lies exactly on z = 1: the
+//! minimum-phase test uses a small margin ([`MINIMUM_PHASE_MARGIN`]) so that such a
+//! zero is never classified as inside the unit circle by rounding.
+
+use nalgebra::DMatrix;
+use num_complex::Complex64;
+
+use crate::Error;
+use crate::lti::{StateSpace, Timebase, poly_roots, trim_poly};
+
+/// Zeros within this distance of the stability boundary (|z| = 1, or Re s = 0
+/// relative to max(1, |s|)) count as *not* minimum phase.
+pub const MINIMUM_PHASE_MARGIN: f64 = 1e-9;
+
+/// Coefficients (descending powers, degree <= n) of `det [[sI - A, -B], [C, D]]`
+/// for a square system. For SISO systems this is the transfer-function numerator
+/// over the monic characteristic polynomial of A.
+pub(crate) fn rosenbrock_determinant_poly(sys: &StateSpace) -> Result<Vec<f64>, Error> {
+    let n = sys.order();
+    let m = sys.inputs();
+    if sys.outputs() != m {
+        return Err(Error::NonSquareSystem {
+            what: "transmission_zeros".into(),
+            inputs: m,
+            outputs: sys.outputs(),
+        });
+    }
+    let rho = sys
+        .try_poles()?
+        .iter()
+        .fold(1.0_f64, |r, p| r.max(p.norm()));
+    let npts = n + 1;
+    let mut values = Vec::with_capacity(npts);
+    for j in 0..npts {
+        let w = Complex64::from_polar(1.0, std::f64::consts::TAU * j as f64 / npts as f64);
+        let s = w * rho;
+        let mut p = DMatrix::<Complex64>::zeros(n + m, n + m);
+        for r in 0..n {
+            for c in 0..n {
+                p[(r, c)] = Complex64::new(-sys.a[(r, c)], 0.0);
+            }
+            p[(r, r)] += s;
+            for c in 0..m {
+                p[(r, n + c)] = Complex64::new(-sys.b[(r, c)], 0.0);
+            }
+        }
+        for r in 0..m {
+            for c in 0..n {
+                p[(n + r, c)] = Complex64::new(sys.c[(r, c)], 0.0);
+            }
+            for c in 0..m {
+                p[(n + r, n + c)] = Complex64::new(sys.d[(r, c)], 0.0);
+            }
+        }
+        values.push(p.lu().determinant());
+    }
+    // Inverse DFT: ascending coefficient k = (1/N) sum_j v_j w^{-jk} / rho^k.
+    let mut ascending = vec![0.0; npts];
+    for (k, coef) in ascending.iter_mut().enumerate() {
+        let mut acc = Complex64::new(0.0, 0.0);
+        for (j, v) in values.iter().enumerate() {
+            let w =
+                Complex64::from_polar(1.0, -std::f64::consts::TAU * (j * k) as f64 / npts as f64);
+            acc += v * w;
+        }
+        *coef = acc.re / (npts as f64 * rho.powi(k as i32));
+    }
+    // Scale-aware trimming happens on the circle: coefficient k contributes c_k rho^k.
+    let contrib: Vec<f64> = ascending
+        .iter()
+        .enumerate()
+        .map(|(k, c)| c * rho.powi(k as i32))
+        .rev()
+        .collect();
+    let kept = trim_poly(&contrib).len();
+    let mut descending: Vec<f64> = ascending.iter().rev().copied().collect();
+    descending.drain(..descending.len() - kept);
+    Ok(descending)
+}
+
+/// Finite transmission zeros of a SISO or square MIMO system, sorted by
+/// decreasing real part.
+///
+/// # Errors
+/// [`Error::NonSquareSystem`] for non-square systems, [`Error::Numerical`] if the
+/// system matrix is singular for every `s` (normal rank deficient) or an
+/// eigenvalue iteration fails.
+///
+/// # Example
+/// ```
+/// use orchard_controls::{parse::parse_tf, zeros::transmission_zeros};
+/// let sys = parse_tf("(s-5)/((s+1)*(s+2))")?.to_ss()?;
+/// let z = transmission_zeros(&sys)?;
+/// assert!((z[0].re - 5.0).abs() < 1e-9);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+///
+/// See also [`StateSpace::poles`], [`is_minimum_phase`].
+pub fn transmission_zeros(sys: &StateSpace) -> Result<Vec<Complex64>, Error> {
+    let poly = rosenbrock_determinant_poly(sys)?;
+    if poly.is_empty() {
+        return Err(Error::Numerical {
+            what: "det [[sI-A, -B], [C, D]] vanishes identically (the system is not \
+                   of full normal rank), so its zeros are not defined"
+                .into(),
+        });
+    }
+    poly_roots(&poly)
+}
+
+/// True when `zero` lies strictly inside the stability region of `timebase`, by at
+/// least [`MINIMUM_PHASE_MARGIN`].
+pub fn is_stable_zero(zero: Complex64, timebase: Timebase) -> bool {
+    match timebase {
+        Timebase::Continuous => zero.re < -MINIMUM_PHASE_MARGIN * zero.norm().max(1.0),
+        Timebase::Discrete { .. } => zero.norm() < 1.0 - MINIMUM_PHASE_MARGIN,
+    }
+}
+
+/// Minimum phase: every finite transmission zero strictly inside the left half
+/// plane (continuous) or the unit disc (discrete). A system without finite zeros
+/// is minimum phase.
+///
+/// # Errors
+/// As [`transmission_zeros`].
+pub fn is_minimum_phase(sys: &StateSpace) -> Result<bool, Error> {
+    Ok(transmission_zeros(sys)?
+        .iter()
+        .all(|&z| is_stable_zero(z, sys.timebase)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::parse::parse_tf;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn example_1_continuous_zeros() -> Result<(), Error> {
+        let sys = parse_tf("(s-5)*(s^2+1)/((s+2)*(s+1)*(s^2+2*s+5))")?.to_ss()?;
+        let z = transmission_zeros(&sys)?;
+        assert_eq!(z.len(), 3);
+        assert_relative_eq!(z[0].re, 5.0, epsilon = 1e-9);
+        for zi in &z[1..] {
+            assert_relative_eq!(zi.re, 0.0, epsilon = 1e-9);
+            assert_relative_eq!(zi.im.abs(), 1.0, epsilon = 1e-9);
+        }
+        assert!(!is_minimum_phase(&sys)?);
+        Ok(())
+    }
+
+    #[test]
+    fn mimo_zero_with_invertible_d_matches_closed_form() -> Result<(), Error> {
+        // With D invertible the zeros are eig(A - B D^-1 C): an independent reference.
+        let a = DMatrix::from_row_slice(3, 3, &[-1.0, 0.5, 0.0, 0.0, -2.0, 1.0, 0.3, 0.0, -3.0]);
+        let b = DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 1.0, 1.0, 1.0]);
+        let c = DMatrix::from_row_slice(2, 3, &[1.0, 0.0, 1.0, 0.0, 1.0, 0.0]);
+        let d = DMatrix::from_row_slice(2, 2, &[1.0, 0.2, 0.0, 2.0]);
+        let sys = StateSpace::new(a.clone(), b.clone(), c.clone(), d.clone())?;
+        let dinv = d
+            .try_inverse()
+            .ok_or(Error::Numerical { what: "D".into() })?;
+        let reference = crate::lti::eigenvalues(&(a - b * dinv * c))?;
+        let z = transmission_zeros(&sys)?;
+        assert_eq!(z.len(), reference.len());
+        for (zi, ri) in z.iter().zip(&reference) {
+            assert_relative_eq!((zi - ri).norm(), 0.0, epsilon = 1e-9);
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn non_square_is_an_error() -> Result<(), Error> {
+        let sys = StateSpace::new(
+            DMatrix::from_row_slice(1, 1, &[-1.0]),
+            DMatrix::from_row_slice(1, 2, &[1.0, 1.0]),
+            DMatrix::from_row_slice(1, 1, &[1.0]),
+            DMatrix::zeros(1, 2),
+        )?;
+        assert!(matches!(
+            transmission_zeros(&sys),
+            Err(Error::NonSquareSystem { .. })
+        ));
+        Ok(())
+    }
+
+    #[test]
+    fn zero_at_origin_is_not_minimum_phase() -> Result<(), Error> {
+        let sys = parse_tf("s/((s+1)*(s+2))")?.to_ss()?;
+        let z = transmission_zeros(&sys)?;
+        assert_eq!(z.len(), 1);
+        assert!(z[0].norm() < 1e-12);
+        assert!(!is_minimum_phase(&sys)?);
+        Ok(())
+    }
+}
