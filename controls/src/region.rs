@@ -1,1 +1,810 @@
-//! (module under construction)
+//! Feasible p-delta regions: the (duty cycle, sampling period) pairs for which the
+//! DT system of a hold-driven plant is minimum phase (Figs. 2.2, 2.4, 3.6, 4.7).
+//!
+//! # Fast path
+//! Evaluating a region means deciding minimum phase at 10^4..10^6 points, so the
+//! grid is not run through [`crate::discretize::shi_c2d`] + [`crate::zeros`] (a dense
+//! matrix exponential and an eigenvalue iteration per point). Instead, for a SISO
+//! plant with distinct poles `lambda_i` and residues `r_i`,
+//! `G(s) = sum_i r_i / (s - lambda_i) + D`, every hold's `Bd` is an analytic
+//! function of A applied to B, so the DT transfer function is
+//! ```text
+//! G(z) = sum_i r_i g_i / (z - mu_i) + D h(0+),   mu_i = e^{lambda_i delta},
+//! g_i  = e^{lambda_i (delta - T)} T K(lambda_i T),   T = p delta,
+//! K    = phi1 (SPSHI, ZOSHI), phi1 - phi2 (FTSHI), phi2 (BTSHI),
+//! phi1(x) = (e^x - 1)/x,  phi2(x) = (e^x - 1 - x)/x^2   (series near 0).
+//! ```
+//! Its numerator `N(z) = sum_i r_i g_i prod_{j != i}(z - mu_j) + ...` has all roots
+//! inside the unit circle iff the Schur-Cohn recursion accepts it (no root finding).
+//! The polynomials `prod_{j != i}(z - mu_j)` depend on delta only and are shared by a
+//! whole grid column. The reference path ([`Method::Reference`]) runs the exact
+//! augmented exponential and the Rosenbrock zeros; tests cross-check the two.
+//! Plants with repeated poles use the reference path.
+
+use num_complex::Complex64;
+use rayon::prelude::*;
+
+use crate::Error;
+use crate::discretize::shi_c2d;
+use crate::hold::{Amplitude, Hold};
+use crate::lti::{POLY_TRIM_REL_TOL, StateSpace, Timebase, poly_eval_c};
+use crate::zeros::{MINIMUM_PHASE_MARGIN, is_minimum_phase};
+
+/// Default bisection tolerance for the refined boundaries (period in seconds, duty).
+pub const DEFAULT_BOUNDARY_TOL: f64 = 1e-4;
+/// Poles closer than this (relative to max(1, |lambda|)) count as repeated.
+const REPEATED_POLE_REL_TOL: f64 = 1e-7;
+/// Below this |x| the phi functions use their Taylor series.
+const PHI_SERIES_RADIUS: f64 = 0.5;
+/// Taylor terms of the phi series (0.5^18 / 18! is far below 1e-16).
+const PHI_SERIES_TERMS: usize = 18;
+
+/// How minimum phase is decided at each point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Method {
+    /// Modal closed forms + Schur-Cohn when the plant has distinct poles, else reference.
+    #[default]
+    Auto,
+    /// Exact augmented exponential ([`shi_c2d`]) + transmission zeros at every point.
+    Reference,
+}
+
+/// A uniform grid `lo, ..., hi` with `n` points (`n = 1` gives just `lo`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Grid {
+    /// First value.
+    pub lo: f64,
+    /// Last value.
+    pub hi: f64,
+    /// Number of points (>= 1).
+    pub n: usize,
+}
+
+impl Grid {
+    /// A grid; see [`Grid::values`].
+    pub fn new(lo: f64, hi: f64, n: usize) -> Self {
+        Self { lo, hi, n }
+    }
+
+    /// Parses `"LO:HI:N"` (the CLI syntax).
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for malformed text or `n = 0` or `hi < lo`.
+    pub fn parse(text: &str) -> Result<Self, Error> {
+        let bad = || Error::InvalidArgument {
+            what: format!("grid {text:?} must be LO:HI:N with LO <= HI and N >= 1"),
+        };
+        let parts: Vec<&str> = text.split(':').collect();
+        let [lo, hi, n] = parts.as_slice() else {
+            return Err(bad());
+        };
+        let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
+        let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
+        let n: usize = n.trim().parse().map_err(|_| bad())?;
+        let g = Self { lo, hi, n };
+        g.check("grid")?;
+        Ok(g)
+    }
+
+    fn check(&self, what: &str) -> Result<(), Error> {
+        if self.n == 0 || !self.lo.is_finite() || !self.hi.is_finite() || self.hi < self.lo {
+            return Err(Error::InvalidArgument {
+                what: format!(
+                    "{what} grid {}:{}:{} needs LO <= HI and N >= 1",
+                    self.lo, self.hi, self.n
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// The grid values.
+    pub fn values(&self) -> Vec<f64> {
+        if self.n == 1 {
+            return vec![self.lo];
+        }
+        let step = (self.hi - self.lo) / (self.n - 1) as f64;
+        (0..self.n).map(|i| self.lo + step * i as f64).collect()
+    }
+}
+
+/// Options of [`feasible_region`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegionConfig {
+    /// The hold.
+    pub hold: Hold,
+    /// Duty-cycle grid, values in (0, 1].
+    pub duty: Grid,
+    /// Sampling-period grid in seconds, values > 0.
+    pub period_s: Grid,
+    /// Bisection tolerance of the refined boundaries. By default, [`DEFAULT_BOUNDARY_TOL`].
+    pub boundary_tol: f64,
+    /// Evaluation method. By default, [`Method::Auto`].
+    pub method: Method,
+}
+
+impl RegionConfig {
+    /// A config with the default tolerance and method.
+    pub fn new(hold: Hold, duty: Grid, period_s: Grid) -> Self {
+        Self {
+            hold,
+            duty,
+            period_s,
+            boundary_tol: DEFAULT_BOUNDARY_TOL,
+            method: Method::Auto,
+        }
+    }
+}
+
+/// A feasible region on a grid, with boundaries refined past the grid.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Region {
+    /// The hold.
+    pub hold: Hold,
+    /// Duty-cycle grid.
+    pub duty: Vec<f64>,
+    /// Period grid in seconds.
+    pub period: Vec<f64>,
+    /// `feasible[i][j]`: minimum phase at `duty[i]`, `period[j]`.
+    pub feasible: Vec<Vec<bool>>,
+    /// Per duty: the lowest feasible period (bisected), or None.
+    pub smallest_period_by_duty: Vec<Option<f64>>,
+    /// Per period: the highest feasible duty (bisected), or None.
+    pub largest_duty_by_period: Vec<Option<f64>>,
+    /// Per duty: the feasible period intervals `[lo, hi]`, each end bisected
+    /// (an end on the grid's edge is the grid's edge).
+    pub period_intervals_by_duty: Vec<Vec<[f64; 2]>>,
+}
+
+/// Decides minimum phase of the hold-driven DT system at (p, delta).
+#[derive(Debug, Clone)]
+pub enum Oracle {
+    /// Modal closed forms + Schur-Cohn.
+    Modal(ModalPlant),
+    /// Exact discretisation + Rosenbrock zeros.
+    Reference(StateSpace),
+}
+
+impl Oracle {
+    /// Builds the oracle for a continuous, SISO, asymptotically stable plant.
+    ///
+    /// # Errors
+    /// [`Error::WrongTimebase`], [`Error::DimensionMismatch`] (not SISO),
+    /// [`Error::UnstablePlant`] (the study's feasible regions are for stable plants).
+    pub fn new(sys: &StateSpace, method: Method) -> Result<Self, Error> {
+        if sys.timebase != Timebase::Continuous {
+            return Err(Error::WrongTimebase {
+                what: "feasible regions need a continuous-time plant".into(),
+            });
+        }
+        if sys.inputs() != 1 || sys.outputs() != 1 {
+            return Err(Error::DimensionMismatch {
+                what: format!(
+                    "feasible regions need a SISO plant (pick one output with --output), got {} inputs and {} outputs",
+                    sys.inputs(),
+                    sys.outputs()
+                ),
+            });
+        }
+        sys.require_stable("the feasible-region analysis")?;
+        match method {
+            Method::Reference => Ok(Self::Reference(sys.clone())),
+            Method::Auto => match ModalPlant::new(sys) {
+                Ok(m) => Ok(Self::Modal(m)),
+                Err(Error::Numerical { .. }) => Ok(Self::Reference(sys.clone())),
+                Err(e) => Err(e),
+            },
+        }
+    }
+
+    /// True if the DT system at this point is minimum phase. Invalid points
+    /// (delta <= 0, p outside (0, 1]) are infeasible.
+    pub fn is_feasible(&self, hold: Hold, duty: f64, period_s: f64) -> bool {
+        match self {
+            Self::Modal(m) => m.period(period_s).is_feasible(hold, duty),
+            Self::Reference(sys) => shi_c2d(sys, hold, period_s, duty, Amplitude::UnitHeight)
+                .and_then(|dt| is_minimum_phase(&dt))
+                .unwrap_or(false),
+        }
+    }
+
+    /// A whole grid column (fixed period, every duty).
+    fn column(&self, hold: Hold, duties: &[f64], period_s: f64) -> Vec<bool> {
+        match self {
+            Self::Modal(m) => {
+                let ctx = m.period(period_s);
+                duties.iter().map(|&p| ctx.is_feasible(hold, p)).collect()
+            }
+            Self::Reference(_) => duties
+                .iter()
+                .map(|&p| self.is_feasible(hold, p, period_s))
+                .collect(),
+        }
+    }
+}
+
+/// A SISO plant in modal (partial-fraction) form: `G(s) = sum r_i / (s - lambda_i) + d`.
+#[derive(Debug, Clone)]
+pub struct ModalPlant {
+    /// Poles (distinct).
+    pub poles: Vec<Complex64>,
+    /// Residues at the poles.
+    pub residues: Vec<Complex64>,
+    /// Feedthrough.
+    pub d: f64,
+}
+
+impl ModalPlant {
+    /// Partial-fraction form of a continuous SISO plant.
+    ///
+    /// # Errors
+    /// [`Error::Numerical`] for repeated poles (use [`Method::Reference`]),
+    /// [`Error::DimensionMismatch`] if not SISO.
+    pub fn new(sys: &StateSpace) -> Result<Self, Error> {
+        let tf = sys.to_tf(0, 0)?;
+        let poles = sys.try_poles()?;
+        for (i, a) in poles.iter().enumerate() {
+            for b in &poles[i + 1..] {
+                if (a - b).norm() <= REPEATED_POLE_REL_TOL * a.norm().max(1.0) {
+                    return Err(Error::Numerical {
+                        what: "the plant has repeated poles".into(),
+                    });
+                }
+            }
+        }
+        // num over monic den; strictly proper part residue = N(l) / D'(l).
+        let d = sys.d[(0, 0)];
+        let dden: Vec<f64> = {
+            let n = tf.den.len() - 1;
+            tf.den[..n]
+                .iter()
+                .enumerate()
+                .map(|(k, c)| c * (n - k) as f64)
+                .collect()
+        };
+        let residues = poles
+            .iter()
+            .map(|&l| {
+                let full = poly_eval_c(&tf.num, l) - d * poly_eval_c(&tf.den, l);
+                full / poly_eval_c(&dden, l)
+            })
+            .collect();
+        Ok(Self { poles, residues, d })
+    }
+
+    /// Everything about one sampling period that the duty cycle does not change.
+    pub fn period(&self, period_s: f64) -> PeriodContext<'_> {
+        let n = self.poles.len();
+        let mu: Vec<Complex64> = self.poles.iter().map(|l| (l * period_s).exp()).collect();
+        // prod_j (z - mu_j), ascending coefficients.
+        let mut full = vec![Complex64::new(1.0, 0.0)];
+        for m in &mu {
+            let mut next = vec![Complex64::new(0.0, 0.0); full.len() + 1];
+            for (k, c) in full.iter().enumerate() {
+                next[k + 1] += c;
+                next[k] -= c * m;
+            }
+            full = next;
+        }
+        // Deflate by (z - mu_i): ascending synthetic division from the top.
+        let deflated = mu
+            .iter()
+            .map(|m| {
+                let mut q = vec![Complex64::new(0.0, 0.0); n];
+                let mut carry = Complex64::new(0.0, 0.0);
+                for k in (1..=n).rev() {
+                    carry = full[k] + carry * m;
+                    q[k - 1] = carry;
+                }
+                q
+            })
+            .collect();
+        PeriodContext {
+            plant: self,
+            period_s,
+            full,
+            deflated,
+        }
+    }
+}
+
+/// Precomputed data for one sampling period (see [`ModalPlant::period`]).
+#[derive(Debug, Clone)]
+pub struct PeriodContext<'a> {
+    plant: &'a ModalPlant,
+    period_s: f64,
+    full: Vec<Complex64>,
+    deflated: Vec<Vec<Complex64>>,
+}
+
+impl PeriodContext<'_> {
+    /// Ascending real coefficients of the DT numerator `N(z)` (unit-height hold).
+    pub fn numerator(&self, hold: Hold, duty: f64) -> Vec<f64> {
+        let n = self.plant.poles.len();
+        let p = hold.effective_duty(duty);
+        let on_s = p * self.period_s;
+        let mut num = vec![Complex64::new(0.0, 0.0); n + 1];
+        for (i, (l, r)) in self
+            .plant
+            .poles
+            .iter()
+            .zip(&self.plant.residues)
+            .enumerate()
+        {
+            let x = l * on_s;
+            let ex = x.exp();
+            let (phi1, phi2) = phi12(x, ex);
+            let kernel = match hold {
+                Hold::Zoshi | Hold::Spshi => phi1,
+                Hold::Ftshi => phi1 - phi2,
+                Hold::Btshi => phi2,
+            };
+            let off = (l * (self.period_s - on_s)).exp();
+            let g = off * kernel * on_s * r;
+            for (k, q) in self.deflated[i].iter().enumerate() {
+                num[k] += g * q;
+            }
+        }
+        let d0 = if hold == Hold::Btshi {
+            0.0
+        } else {
+            self.plant.d
+        };
+        if d0 != 0.0 {
+            for (k, c) in self.full.iter().enumerate() {
+                num[k] += c * d0;
+            }
+        }
+        num.iter().map(|c| c.re).collect()
+    }
+
+    /// Minimum phase of the DT system at this period and `duty`
+    /// (false for a duty outside (0, 1] or a non-positive period).
+    pub fn is_feasible(&self, hold: Hold, duty: f64) -> bool {
+        if !(duty > 0.0 && duty <= 1.0 && self.period_s > 0.0 && self.period_s.is_finite()) {
+            return false;
+        }
+        let mut c = self.numerator(hold, duty);
+        // Roots strictly inside radius 1 - margin: test N((1 - margin) z) instead.
+        let r = 1.0 - MINIMUM_PHASE_MARGIN;
+        let mut rk = 1.0;
+        for v in c.iter_mut() {
+            *v *= rk;
+            rk *= r;
+        }
+        schur_stable(&mut c)
+    }
+}
+
+/// `phi1(x) = (e^x - 1)/x` and `phi2(x) = (e^x - 1 - x)/x^2`, given `ex = e^x`.
+fn phi12(x: Complex64, ex: Complex64) -> (Complex64, Complex64) {
+    if x.norm() < PHI_SERIES_RADIUS {
+        // phi1 = sum x^k/(k+1)!, phi2 = sum x^k/(k+2)!
+        let mut phi1 = Complex64::new(0.0, 0.0);
+        let mut phi2 = Complex64::new(0.0, 0.0);
+        let mut term = Complex64::new(1.0, 0.0); // x^k / (k+1)!
+        for k in 0..PHI_SERIES_TERMS {
+            phi1 += term;
+            let t2 = term / (k as f64 + 2.0);
+            phi2 += t2;
+            term = t2 * x;
+        }
+        (phi1, phi2)
+    } else {
+        let phi1 = (ex - 1.0) / x;
+        (phi1, (phi1 - 1.0) / x)
+    }
+}
+
+/// Schur-Cohn test on a real polynomial with **ascending** coefficients (modified
+/// in place): true iff every root lies strictly inside the unit circle. A nonzero
+/// constant (no zeros) passes; the zero polynomial fails.
+///
+/// Written by hand because it replaces root finding in the hot loop: it needs
+/// O(n^2) flops and no iteration.
+pub fn schur_stable(c: &mut Vec<f64>) -> bool {
+    loop {
+        let max = c.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        if max == 0.0 || !max.is_finite() {
+            return false;
+        }
+        // Drop negligible leading (highest-power) coefficients: zeros at infinity.
+        while c.len() > 1 && c[c.len() - 1].abs() <= POLY_TRIM_REL_TOL * max {
+            c.pop();
+        }
+        let k = c.len() - 1;
+        if k == 0 {
+            return true;
+        }
+        let (c0, ck) = (c[0], c[k]);
+        if ck.abs() <= c0.abs() {
+            return false;
+        }
+        // t_j = ck c_j - c0 c_{k-j}, j = 1..=k, divided by z.
+        let next: Vec<f64> = (1..=k).map(|j| (ck * c[j] - c0 * c[k - j]) / max).collect();
+        *c = next;
+    }
+}
+
+/// Evaluates the feasible region on the grid (in parallel) and refines its boundaries.
+///
+/// # Errors
+/// As [`Oracle::new`]; [`Error::InvalidArgument`] for an empty grid, a duty outside
+/// (0, 1] or a non-positive period in the grid, or a bad tolerance.
+///
+/// # Example
+/// ```
+/// use orchard_controls::{hold::Hold, parse::parse_tf, region::{feasible_region, Grid, RegionConfig}};
+/// let g = parse_tf("6(1-s)/((s+2)(s+3))")?.to_ss()?;
+/// let cfg = RegionConfig::new(Hold::Spshi, Grid::new(1.0, 1.0, 1), Grid::new(0.5, 3.0, 26));
+/// let r = feasible_region(&g, &cfg)?;
+/// // ZOH (p = 1) is minimum phase from delta = 1.2485 s on (Example 2).
+/// assert!((r.smallest_period_by_duty[0].unwrap() - 1.2485).abs() < 2e-4);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn feasible_region(sys: &StateSpace, cfg: &RegionConfig) -> Result<Region, Error> {
+    cfg.duty.check("duty")?;
+    cfg.period_s.check("period")?;
+    if !(cfg.duty.lo > 0.0 && cfg.duty.hi <= 1.0) {
+        return Err(Error::InvalidDuty {
+            duty: if cfg.duty.lo <= 0.0 {
+                cfg.duty.lo
+            } else {
+                cfg.duty.hi
+            },
+        });
+    }
+    if cfg.period_s.lo <= 0.0 {
+        return Err(Error::InvalidPeriod {
+            period_s: cfg.period_s.lo,
+        });
+    }
+    if !(cfg.boundary_tol > 0.0 && cfg.boundary_tol.is_finite()) {
+        return Err(Error::InvalidArgument {
+            what: format!("boundary tolerance {} must be > 0", cfg.boundary_tol),
+        });
+    }
+    let oracle = Oracle::new(sys, cfg.method)?;
+    let hold = cfg.hold;
+    let duty = cfg.duty.values();
+    let period = cfg.period_s.values();
+    let columns: Vec<Vec<bool>> = period
+        .par_iter()
+        .map(|&d| oracle.column(hold, &duty, d))
+        .collect();
+    let feasible: Vec<Vec<bool>> = (0..duty.len())
+        .map(|i| columns.iter().map(|col| col[i]).collect())
+        .collect();
+    let tol = cfg.boundary_tol;
+
+    let period_intervals_by_duty: Vec<Vec<[f64; 2]>> = duty
+        .par_iter()
+        .zip(feasible.par_iter())
+        .map(|(&p, row)| {
+            runs(row)
+                .into_iter()
+                .map(|(j0, j1)| {
+                    let lo = if j0 == 0 {
+                        period[0]
+                    } else {
+                        bisect(
+                            |d| oracle.is_feasible(hold, p, d),
+                            period[j0 - 1],
+                            period[j0],
+                            tol,
+                        )
+                    };
+                    let hi = if j1 + 1 == period.len() {
+                        period[j1]
+                    } else {
+                        bisect(
+                            |d| oracle.is_feasible(hold, p, d),
+                            period[j1 + 1],
+                            period[j1],
+                            tol,
+                        )
+                    };
+                    [lo, hi]
+                })
+                .collect()
+        })
+        .collect();
+    let smallest_period_by_duty = period_intervals_by_duty
+        .iter()
+        .map(|iv| iv.first().map(|v| v[0]))
+        .collect();
+
+    let largest_duty_by_period = period
+        .par_iter()
+        .enumerate()
+        .map(|(j, &d)| {
+            let col: Vec<bool> = feasible.iter().map(|row| row[j]).collect();
+            let top = col.iter().rposition(|&f| f)?;
+            Some(if top + 1 == duty.len() {
+                duty[top]
+            } else {
+                bisect(
+                    |p| oracle.is_feasible(hold, p, d),
+                    duty[top + 1],
+                    duty[top],
+                    tol,
+                )
+            })
+        })
+        .collect();
+
+    Ok(Region {
+        hold,
+        duty,
+        period,
+        feasible,
+        smallest_period_by_duty,
+        largest_duty_by_period,
+        period_intervals_by_duty,
+    })
+}
+
+/// Maximal runs of `true` as inclusive index pairs.
+fn runs(row: &[bool]) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut start = None;
+    for (j, &f) in row.iter().enumerate() {
+        match (f, start) {
+            (true, None) => start = Some(j),
+            (false, Some(s)) => {
+                out.push((s, j - 1));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        out.push((s, row.len() - 1));
+    }
+    out
+}
+
+/// Bisection between an infeasible and a feasible point; returns the feasible end
+/// once the bracket is shorter than `tol`.
+pub fn bisect(f: impl Fn(f64) -> bool, mut bad: f64, mut good: f64, tol: f64) -> f64 {
+    while (good - bad).abs() > tol {
+        let mid = 0.5 * (good + bad);
+        if f(mid) {
+            good = mid;
+        } else {
+            bad = mid;
+        }
+    }
+    good
+}
+
+/// The smallest feasible period for one duty cycle, searched on a fine scan of
+/// `[lo, hi]` (`n` points) and bisected to `tol`. None if nothing is feasible.
+///
+/// # Errors
+/// As [`Oracle::new`].
+pub fn smallest_feasible_period(
+    sys: &StateSpace,
+    hold: Hold,
+    duty: f64,
+    period_s: Grid,
+    tol: f64,
+) -> Result<Option<f64>, Error> {
+    let cfg = RegionConfig {
+        boundary_tol: tol,
+        ..RegionConfig::new(hold, Grid::new(duty, duty, 1), period_s)
+    };
+    Ok(feasible_region(sys, &cfg)?.smallest_period_by_duty[0])
+}
+
+/// The largest feasible duty cycle for one period, searched on a scan of `duty`
+/// and bisected to `tol`. None if nothing is feasible.
+///
+/// # Errors
+/// As [`Oracle::new`].
+pub fn largest_feasible_duty(
+    sys: &StateSpace,
+    hold: Hold,
+    period_s: f64,
+    duty: Grid,
+    tol: f64,
+) -> Result<Option<f64>, Error> {
+    let cfg = RegionConfig {
+        boundary_tol: tol,
+        ..RegionConfig::new(hold, duty, Grid::new(period_s, period_s, 1))
+    };
+    Ok(feasible_region(sys, &cfg)?.largest_duty_by_period[0])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lti::poly_roots;
+    use crate::parse::parse_tf;
+    use rand::{Rng, SeedableRng};
+
+    pub(crate) const EXAMPLE_1: &str = "(s-5)*(s^2+1)/((s+2)*(s+1)*(s^2+2*s+5))";
+    pub(crate) const EXAMPLE_2: &str = "6(1-s)/((s+2)(s+3))";
+
+    #[test]
+    fn schur_cohn_agrees_with_root_finding() -> Result<(), Error> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for _ in 0..2000 {
+            let deg = rng.random_range(1..=6);
+            let asc: Vec<f64> = (0..=deg).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let desc: Vec<f64> = asc.iter().rev().copied().collect();
+            let roots = poly_roots(&desc)?;
+            let max_abs = roots.iter().fold(0.0_f64, |m, r| m.max(r.norm()));
+            if (max_abs - 1.0).abs() < 1e-6 {
+                continue;
+            }
+            let mut c = asc.clone();
+            assert_eq!(
+                schur_stable(&mut c),
+                max_abs < 1.0,
+                "{asc:?}: max |root| = {max_abs}"
+            );
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn modal_numerator_matches_exact_discretisation() -> Result<(), Error> {
+        for expr in [EXAMPLE_1, EXAMPLE_2, "(s+3)/((s+1)*(s+2)) + 0.5"] {
+            let sys = parse_tf(expr)?.to_ss()?;
+            let modal = ModalPlant::new(&sys)?;
+            for hold in Hold::ALL {
+                for (period, duty) in [(0.5, 0.8), (0.3, 0.3), (1.7, 1.0), (0.05, 0.01)] {
+                    let dt = shi_c2d(&sys, hold, period, duty, Amplitude::UnitHeight)?;
+                    let reference = crate::zeros::rosenbrock_determinant_poly(&dt)?;
+                    let fast = modal.period(period).numerator(hold, duty);
+                    let fast_desc: Vec<f64> =
+                        crate::lti::trim_poly(&fast.iter().rev().copied().collect::<Vec<_>>());
+                    assert_eq!(
+                        fast_desc.len(),
+                        reference.len(),
+                        "{expr} {hold} {period} {duty}"
+                    );
+                    let scale = reference.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+                    for (a, b) in fast_desc.iter().zip(&reference) {
+                        assert!(
+                            (a - b).abs() <= 1e-9 * scale,
+                            "{expr} {hold} {period} {duty}: {fast_desc:?} vs {reference:?}"
+                        );
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn fast_and_reference_regions_agree_on_a_coarse_grid() -> Result<(), Error> {
+        let sys = parse_tf(EXAMPLE_1)?.to_ss()?;
+        for hold in Hold::SWITCHED {
+            let grid = (Grid::new(0.05, 1.0, 12), Grid::new(0.1, 2.5, 17));
+            let fast = feasible_region(&sys, &RegionConfig::new(hold, grid.0, grid.1))?;
+            let cfg = RegionConfig {
+                method: Method::Reference,
+                ..RegionConfig::new(hold, grid.0, grid.1)
+            };
+            let reference = feasible_region(&sys, &cfg)?;
+            assert_eq!(fast.feasible, reference.feasible, "{hold}");
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn unstable_plant_is_rejected() -> Result<(), Error> {
+        let sys = parse_tf("(s-5)/((s-1)*(s+2))")?.to_ss()?;
+        let cfg = RegionConfig::new(Hold::Ftshi, Grid::new(0.1, 1.0, 3), Grid::new(0.1, 1.0, 3));
+        assert!(matches!(
+            feasible_region(&sys, &cfg),
+            Err(Error::UnstablePlant { .. })
+        ));
+        Ok(())
+    }
+
+    #[test]
+    fn zero_at_origin_maps_to_z_one_under_zoh() -> Result<(), Error> {
+        // G(s) = s/((s+1)(s+2)): a ZOH-sampled system keeps the zero of the DC gain,
+        // exactly on z = 1, so it is never minimum phase. (Switched holds do not keep
+        // it: a constant sample gives a pulse train whose sampled response is not 0.)
+        let sys = parse_tf("s/((s+1)*(s+2))")?.to_ss()?;
+        for hold in [Hold::Zoshi, Hold::Spshi] {
+            let r = feasible_region(
+                &sys,
+                &RegionConfig::new(hold, Grid::new(1.0, 1.0, 1), Grid::new(0.1, 3.0, 30)),
+            )?;
+            assert!(r.feasible.iter().flatten().all(|f| !f), "{hold}");
+        }
+        let dt = crate::discretize::zoh_c2d(&sys, 0.7)?;
+        let z = crate::zeros::transmission_zeros(&dt)?;
+        assert_eq!(z.len(), 1);
+        assert!((z[0] - 1.0).norm() < 1e-12, "{z:?}");
+        Ok(())
+    }
+
+    /// Smallest feasible period at one duty, scanning 0.05..3 s finely.
+    fn smallest(expr: &str, hold: Hold, duty: f64) -> Result<Option<f64>, Error> {
+        let sys = parse_tf(expr)?.to_ss()?;
+        smallest_feasible_period(
+            &sys,
+            hold,
+            duty,
+            Grid::new(0.05, 3.0, 600),
+            DEFAULT_BOUNDARY_TOL,
+        )
+    }
+
+    // Section 2.2.1: the thesis rounds to 0.01 s; our values are bisected to 1e-4.
+    #[test]
+    fn thesis_example_1_periods() -> Result<(), Error> {
+        let sys = parse_tf(EXAMPLE_1)?.to_ss()?;
+        // ZOSHI feasible between 0.69 s and 1.76 s.
+        let r = feasible_region(
+            &sys,
+            &RegionConfig::new(
+                Hold::Zoshi,
+                Grid::new(1.0, 1.0, 1),
+                Grid::new(0.05, 2.5, 500),
+            ),
+        )?;
+        let first = r.period_intervals_by_duty[0][0];
+        assert!(
+            (first[0] - 0.6881).abs() < 2e-4 && (first[1] - 1.7675).abs() < 2e-4,
+            "{first:?}"
+        );
+        // FTSHI as low as 0.38 s (p = 1).
+        let v = smallest(EXAMPLE_1, Hold::Ftshi, 1.0)?.unwrap_or(f64::NAN);
+        assert!((v - 0.3812).abs() < 2e-4, "{v}");
+        // p = 0.8: FTSHI 0.32 s, SPSHI 0.42 s (we get 0.434: see REPRODUCTION.md), BTSHI 0.55 s.
+        for (hold, expected) in [
+            (Hold::Ftshi, 0.3243),
+            (Hold::Spshi, 0.4337),
+            (Hold::Btshi, 0.5510),
+        ] {
+            let v = smallest(EXAMPLE_1, hold, 0.8)?.unwrap_or(f64::NAN);
+            assert!((v - expected).abs() < 2e-4, "{hold}: {v}");
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn thesis_example_1_duties_at_0_3_s() -> Result<(), Error> {
+        let sys = parse_tf(EXAMPLE_1)?.to_ss()?;
+        // Thesis: FTSHI 67.9 %, SPSHI 48.5 %, BTSHI 35.4 % (we: 68.95, 47.17, 36.57).
+        for (hold, expected) in [
+            (Hold::Ftshi, 0.6895),
+            (Hold::Spshi, 0.4717),
+            (Hold::Btshi, 0.3657),
+        ] {
+            let v = largest_feasible_duty(
+                &sys,
+                hold,
+                0.3,
+                Grid::new(0.01, 1.0, 100),
+                DEFAULT_BOUNDARY_TOL,
+            )?
+            .unwrap_or(f64::NAN);
+            assert!((v - expected).abs() < 2e-4, "{hold}: {v}");
+        }
+        Ok(())
+    }
+
+    // Section 2.2.2.
+    #[test]
+    fn thesis_example_2_periods() -> Result<(), Error> {
+        // ZOH minimum phase from 1.2485 s ([9]); FTSHI at p = 1 from 0.69 s (we: 0.7007);
+        // lower boundary 0.4 s for small duty.
+        let v = smallest(EXAMPLE_2, Hold::Zoshi, 1.0)?.unwrap_or(f64::NAN);
+        assert!((v - 1.2485).abs() < 2e-4, "{v}");
+        let v = smallest(EXAMPLE_2, Hold::Ftshi, 1.0)?.unwrap_or(f64::NAN);
+        assert!((v - 0.7007).abs() < 2e-4, "{v}");
+        for hold in Hold::SWITCHED {
+            let v = smallest(EXAMPLE_2, hold, 0.01)?.unwrap_or(f64::NAN);
+            assert!((v - 0.397).abs() < 2e-3, "{hold}: {v}");
+        }
+        Ok(())
+    }
+}
