@@ -1,0 +1,506 @@
+//! The SIP dual-loop experiment of chapter 3: inner LQR at 500 Hz, outer SHI-DLQR at
+//! delta = 0.3/0.4 s, and the 300 s protocol of section 3.4.2.
+//!
+//! # Signal path (per inner tick, 500 Hz)
+//! encoders (0.023 mm, 0.018 deg) → filtered-derivative velocities → inner `v = −K x̂`
+//! (+ outer `w`) → ±10 V saturation → nonlinear plant (3.26, 3.34, 3.29) integrated by
+//! RK4 at 1 kHz with Coulomb sticking resolved exactly at each step.
+//! The outer loop samples `x̂` every `delta`, computes `w_k = −K_d x̂_k` on the SHI-DT
+//! model of the inner closed loop, and the inner ticks carry `w_k h(tau)` (tick-averaged,
+//! see [`hold_tick_average`]).
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::Error;
+use crate::discretize::shi_c2d;
+use crate::hold::{Amplitude, Hold, HoldShape};
+use crate::lqr::{LqrSolution, dlqr, lqr};
+use crate::lti::StateSpace;
+use crate::sim::pendulum::{FrictionModel, InputModel, SipParams};
+use crate::sim::sensors::{FilteredDerivative, hold_tick_average, quantise, saturate};
+use crate::sim::{Segment, Trace, segment_stats};
+
+/// Inner-loop weights `Q = diag(35, 350, 0.1, 0.1)` (Quanser's design, section 3.3.1).
+pub const INNER_Q_DIAG: [f64; 4] = [35.0, 350.0, 0.1, 0.1];
+/// Inner-loop input weight `R = 0.02`.
+pub const INNER_R: f64 = 0.02;
+/// Outer-loop weights `Q_d = diag(10, 1000, 1, 1)` (section 3.3.3).
+pub const OUTER_Q_DIAG: [f64; 4] = [10.0, 1000.0, 1.0, 1.0];
+/// Outer-loop input weight `R_d = 0.02`.
+pub const OUTER_R: f64 = 0.02;
+/// Cart encoder resolution [m] (US Digital E2, section 3.4.1).
+pub const CART_ENCODER_M: f64 = 0.023e-3;
+/// Pendulum encoder resolution [rad] (0.018 deg).
+pub const PENDULUM_ENCODER_RAD: f64 = 0.018 * std::f64::consts::PI / 180.0;
+/// Coulomb friction coefficient fitted so that the simulated inner-loop-only segment
+/// has Table 3.2's |x|avg (16.1 mm vs 16.44 mm): the thesis' 1.45 in
+/// `mu (Mc + Mp) g` is a 16.6 N friction force the ±10 V motor cannot overcome.
+pub const CALIBRATED_MU: f64 = 0.13;
+/// The duty cycles of the 300 s protocol after the inner-loop-only segment.
+pub const PROTOCOL_DUTIES: [f64; 5] = [0.2, 0.4, 0.6, 0.8, 1.0];
+
+/// The inner-loop design: linear voltage-input model, LQR and closed loop (3.39).
+#[derive(Debug, Clone)]
+pub struct SipDesign {
+    /// Voltage-input `A` of the linearisation.
+    pub a: DMatrix<f64>,
+    /// Voltage-input `B` [per volt].
+    pub b: DMatrix<f64>,
+    /// The inner LQR (`u = −K x`; the thesis prints `−K`).
+    pub inner: LqrSolution,
+    /// The stabilised plant (3.39): `A − B K`, `B`, outputs `[x_c, alpha]`.
+    pub closed_loop: StateSpace,
+}
+
+/// Designs the inner loop of section 3.3.1 for `params` with `Q = diag(q_diag)`, `R = r`.
+///
+/// # Errors
+/// From [`lqr`] and [`StateSpace::new`].
+pub fn design(params: &SipParams, q_diag: [f64; 4], r: f64) -> Result<SipDesign, Error> {
+    let (a, b) = params.linearise(InputModel::Voltage);
+    let q = DMatrix::from_diagonal(&DVector::from_row_slice(&q_diag));
+    let inner = lqr(&a, &b, &q, &DMatrix::from_element(1, 1, r))?;
+    let acl = &a - &b * &inner.gain;
+    #[rustfmt::skip]
+    let c = DMatrix::from_row_slice(2, 4, &[
+        1.0, 0.0, 0.0, 0.0,
+        0.0, 1.0, 0.0, 0.0,
+    ]);
+    let closed_loop = StateSpace::new(acl, b.clone(), c, DMatrix::zeros(2, 1))?;
+    Ok(SipDesign {
+        a,
+        b,
+        inner,
+        closed_loop,
+    })
+}
+
+/// The outer DLQR of section 3.3.3 on the SHI-DT model (unit-height hold, (2.12)-(2.13),
+/// which is what reproduces the printed `K_d`).
+///
+/// # Errors
+/// From [`shi_c2d`] (period/duty) and [`dlqr`].
+pub fn outer_design(
+    design: &SipDesign,
+    hold: Hold,
+    period_s: f64,
+    duty: f64,
+    qd_diag: [f64; 4],
+    rd: f64,
+) -> Result<LqrSolution, Error> {
+    let dt = shi_c2d(
+        &design.closed_loop,
+        hold,
+        period_s,
+        duty,
+        Amplitude::UnitHeight,
+    )?;
+    let qd = DMatrix::from_diagonal(&DVector::from_row_slice(&qd_diag));
+    dlqr(&dt.a, &dt.b, &qd, &DMatrix::from_element(1, 1, rd))
+}
+
+/// Configuration of a SIP protocol run. `Default` is the thesis' SPSHI, delta = 0.3 s case.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SipConfig {
+    /// Plant parameters. Default [`SipParams::default`] with `mu` = [`CALIBRATED_MU`].
+    pub params: SipParams,
+    /// Friction model. Default [`FrictionModel::Coulomb`].
+    pub friction: FrictionModel,
+    /// Outer hold. Default SPSHI.
+    pub hold: Hold,
+    /// Outer period delta [s]. Default 0.3.
+    pub period_s: f64,
+    /// Inner-loop rate [Hz]. Default 500.
+    pub inner_rate_hz: f64,
+    /// Plant integration steps per inner tick. Default 2 (1 kHz).
+    pub plant_substeps: usize,
+    /// Length of each protocol segment [s]. Default 50.
+    pub segment_s: f64,
+    /// Duty cycles of the dual-loop segments after the inner-loop-only one.
+    /// Default [`PROTOCOL_DUTIES`].
+    pub duties: Vec<f64>,
+    /// Cart encoder resolution [m]; 0 disables. Default [`CART_ENCODER_M`].
+    pub cart_resolution_m: f64,
+    /// Pendulum encoder resolution [rad]; 0 disables. Default [`PENDULUM_ENCODER_RAD`].
+    pub pendulum_resolution_rad: f64,
+    /// Cutoff of the velocity filters [rad/s]. Default 2π·20.
+    pub velocity_cutoff_rad_s: f64,
+    /// Actuator saturation [V] (Q8-USB/VoltPAQ range). Default 10.
+    pub voltage_limit_v: f64,
+    /// Initial pendulum angle [rad]. Default 0.5 deg.
+    pub alpha0_rad: f64,
+    /// Outer weights. Default [`OUTER_Q_DIAG`], [`OUTER_R`].
+    pub outer_q_diag: [f64; 4],
+    /// Outer input weight. Default [`OUTER_R`].
+    pub outer_r: f64,
+    /// Keep every n-th inner tick in the returned trace (0: no trace). Default 10.
+    pub trace_decimation: usize,
+}
+
+impl Default for SipConfig {
+    fn default() -> Self {
+        Self {
+            params: SipParams {
+                mu: CALIBRATED_MU,
+                ..SipParams::default()
+            },
+            friction: FrictionModel::Coulomb,
+            hold: Hold::Spshi,
+            period_s: 0.3,
+            inner_rate_hz: 500.0,
+            plant_substeps: 2,
+            segment_s: 50.0,
+            duties: PROTOCOL_DUTIES.to_vec(),
+            cart_resolution_m: CART_ENCODER_M,
+            pendulum_resolution_rad: PENDULUM_ENCODER_RAD,
+            velocity_cutoff_rad_s: 2.0 * std::f64::consts::PI * 20.0,
+            voltage_limit_v: 10.0,
+            alpha0_rad: 0.5f64.to_radians(),
+            outer_q_diag: OUTER_Q_DIAG,
+            outer_r: OUTER_R,
+            trace_decimation: 10,
+        }
+    }
+}
+
+/// Result of a protocol run.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SipRun {
+    /// Inner-loop gain `K` (`u = −K x`).
+    pub inner_gain: Vec<f64>,
+    /// Outer gains `K_d`, one per dual-loop segment.
+    pub outer_gains: Vec<Vec<f64>>,
+    /// Per-segment statistics (first: inner loop only).
+    pub segments: Vec<Segment>,
+    /// Best reduction of `|x|avg` against the inner-loop-only segment [%].
+    pub best_reduction_pct: f64,
+    /// Whether the pendulum stayed up (|alpha| < 45 deg) for the whole run.
+    pub stayed_upright: bool,
+    /// Decimated time series.
+    #[serde(skip)]
+    pub trace: Trace,
+}
+
+/// Upright test threshold [rad].
+const FALLEN_RAD: f64 = std::f64::consts::FRAC_PI_4;
+
+fn check_config(cfg: &SipConfig) -> Result<(), Error> {
+    let bad = |what: String| Err(Error::InvalidSimParameter { what });
+    if !(cfg.inner_rate_hz.is_finite() && cfg.inner_rate_hz > 0.0) {
+        return bad(format!(
+            "inner rate must be positive, got {}",
+            cfg.inner_rate_hz
+        ));
+    }
+    if cfg.plant_substeps == 0 {
+        return bad("plant substeps must be at least 1".into());
+    }
+    if !(cfg.segment_s.is_finite() && cfg.segment_s > 0.0 && cfg.segment_s <= 1e4) {
+        return bad(format!(
+            "segment length must be in (0, 10000] s, got {}",
+            cfg.segment_s
+        ));
+    }
+    let ticks = cfg.period_s * cfg.inner_rate_hz;
+    if !(ticks.is_finite() && ticks >= 1.0 && (ticks - ticks.round()).abs() < 1e-6) {
+        return bad(format!(
+            "outer period {} s must be a whole number (>= 1) of inner ticks of {} s",
+            cfg.period_s,
+            1.0 / cfg.inner_rate_hz
+        ));
+    }
+    if !(cfg.voltage_limit_v > 0.0) {
+        return bad("voltage limit must be positive".into());
+    }
+    if !(cfg.velocity_cutoff_rad_s > 0.0 && cfg.velocity_cutoff_rad_s.is_finite()) {
+        return bad("velocity filter cutoff must be positive".into());
+    }
+    if cfg.params.mu < 0.0 || !cfg.params.mu.is_finite() {
+        return bad(format!(
+            "friction coefficient must be >= 0, got {}",
+            cfg.params.mu
+        ));
+    }
+    Ok(())
+}
+
+/// Runs the protocol: a segment with the inner loop only, then one per duty cycle.
+///
+/// # Errors
+/// [`Error::InvalidSimParameter`] for an unusable configuration, [`Error::InvalidDuty`]
+/// and the design errors of [`design`] and [`outer_design`].
+pub fn simulate(cfg: &SipConfig) -> Result<SipRun, Error> {
+    check_config(cfg)?;
+    let design = design(&cfg.params, INNER_Q_DIAG, INNER_R)?;
+    let k: [f64; 4] = std::array::from_fn(|i| design.inner.gain[(0, i)]);
+    let mut outer: Vec<([f64; 4], HoldShape)> = Vec::new();
+    for &duty in &cfg.duties {
+        let kd = outer_design(
+            &design,
+            cfg.hold,
+            cfg.period_s,
+            duty,
+            cfg.outer_q_diag,
+            cfg.outer_r,
+        )?;
+        let shape = cfg.hold.shape(cfg.period_s, duty, Amplitude::UnitHeight)?;
+        outer.push((std::array::from_fn(|i| kd.gain[(0, i)]), shape));
+    }
+    let ts = 1.0 / cfg.inner_rate_hz;
+    let h = ts / cfg.plant_substeps as f64;
+    let ticks_per_segment = (cfg.segment_s * cfg.inner_rate_hz).round() as usize;
+    let ticks_per_outer = (cfg.period_s * cfg.inner_rate_hz).round() as usize;
+    let p = &cfg.params;
+    let mut plant = PlantState::new([0.0, cfg.alpha0_rad, 0.0, 0.0]);
+    let mut dx = FilteredDerivative::new(cfg.velocity_cutoff_rad_s, ts, 0.0);
+    let mut da = FilteredDerivative::new(
+        cfg.velocity_cutoff_rad_s,
+        ts,
+        quantise(cfg.alpha0_rad, cfg.pendulum_resolution_rad),
+    );
+    let mut trace = Trace::default();
+    let mut x_series = Vec::with_capacity(ticks_per_segment);
+    let mut u_series = Vec::with_capacity(ticks_per_segment);
+    let mut w_series = Vec::with_capacity(ticks_per_segment);
+    let mut segments = Vec::new();
+    let mut upright = true;
+    let mut wk = 0.0;
+    for seg in 0..=outer.len() {
+        x_series.clear();
+        u_series.clear();
+        w_series.clear();
+        let active = if seg == 0 {
+            None
+        } else {
+            Some(&outer[seg - 1])
+        };
+        for i in 0..ticks_per_segment {
+            let t = (seg * ticks_per_segment + i) as f64 * ts;
+            let xm = quantise(plant.s[0], cfg.cart_resolution_m);
+            let am = quantise(plant.s[1], cfg.pendulum_resolution_rad);
+            let est = [xm, am, dx.update(xm), da.update(am)];
+            let v = -dot(&k, &est);
+            let w = match active {
+                Some((kd, shape)) => {
+                    let phase = i % ticks_per_outer;
+                    if phase == 0 {
+                        wk = -dot(kd, &est);
+                    }
+                    let tau0 = phase as f64 * ts;
+                    wk * hold_tick_average(shape, tau0, tau0 + ts)
+                }
+                None => 0.0,
+            };
+            let u = saturate(v + w, cfg.voltage_limit_v);
+            for _ in 0..cfg.plant_substeps {
+                plant.step(p, cfg.friction, u, h);
+            }
+            if plant.s[1].abs() > FALLEN_RAD || !plant.s.iter().all(|v| v.is_finite()) {
+                upright = false;
+            }
+            x_series.push(plant.s[0]);
+            u_series.push(u);
+            w_series.push(w);
+            if cfg.trace_decimation > 0 && i % cfg.trace_decimation == 0 {
+                trace.t_s.push(t);
+                trace.x_m.push(plant.s[0]);
+                trace.angle_rad.push(plant.s[1]);
+                trace.u_v.push(u);
+                trace.w_v.push(w);
+            }
+        }
+        let (label, duty) = if seg == 0 {
+            ("inner-loop".to_string(), None)
+        } else {
+            (
+                format!("{} p={}", cfg.hold.name(), cfg.duties[seg - 1]),
+                Some(cfg.duties[seg - 1]),
+            )
+        };
+        segments.push(segment_stats(label, duty, &x_series, &u_series, &w_series));
+    }
+    let base = segments[0].x_abs_avg_mm;
+    let best = segments[1..]
+        .iter()
+        .map(|s| 100.0 * (1.0 - s.x_abs_avg_mm / base))
+        .fold(f64::NEG_INFINITY, f64::max);
+    Ok(SipRun {
+        inner_gain: k.to_vec(),
+        outer_gains: outer.iter().map(|(kd, _)| kd.to_vec()).collect(),
+        segments,
+        best_reduction_pct: if best.is_finite() { best } else { 0.0 },
+        stayed_upright: upright,
+        trace,
+    })
+}
+
+fn dot(a: &[f64; 4], b: &[f64; 4]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// The integrated plant state with the friction handling.
+#[derive(Debug, Clone, Copy)]
+struct PlantState {
+    s: [f64; 4],
+}
+
+impl PlantState {
+    fn new(s: [f64; 4]) -> Self {
+        Self { s }
+    }
+
+    /// One step of length `h`: RK4 on the smooth dynamics, then the Coulomb friction
+    /// impulse over the step, chosen in `[−F_c h, F_c h]` so that the cart stops exactly
+    /// when the friction can hold it (Moreau's time-stepping; no chattering, no
+    /// regularisation stiffness).
+    fn step(&mut self, p: &SipParams, friction: FrictionModel, u: f64, h: f64) {
+        let viscous = match friction {
+            FrictionModel::ViscousAsPrinted => p.coulomb_force_n(),
+            _ => 0.0,
+        };
+        let f = |s: &[f64; 4]| p.derivative(s, u, viscous * s[2]);
+        let s0 = self.s;
+        let k1 = f(&s0);
+        let k2 = f(&add(&s0, &k1, h / 2.0));
+        let k3 = f(&add(&s0, &k2, h / 2.0));
+        let k4 = f(&add(&s0, &k3, h));
+        let mut s: [f64; 4] =
+            std::array::from_fn(|i| s0[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+        if friction == FrictionModel::Coulomb {
+            let fc = p.coulomb_force_n();
+            let cx = p.cart_compliance_per_kg(s[1]);
+            let ca = p.pendulum_coupling_per_kg_m(s[1]);
+            let v_free = s[2];
+            let max_impulse = fc * h;
+            let impulse = if v_free.abs() <= cx * max_impulse {
+                v_free / cx
+            } else {
+                max_impulse * v_free.signum()
+            };
+            s[2] -= impulse * cx;
+            s[3] -= impulse * ca;
+            s[0] -= impulse * cx * h;
+            s[1] -= impulse * ca * h;
+        }
+        self.s = s;
+    }
+}
+
+fn add(s: &[f64; 4], d: &[f64; 4], h: f64) -> [f64; 4] {
+    std::array::from_fn(|i| s[i] + h * d[i])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_abs_diff_eq;
+
+    #[test]
+    fn inner_gain_matches_printed_k() -> Result<(), Error> {
+        let d = design(&SipParams::default(), INNER_Q_DIAG, INNER_R)?;
+        // Printed K = [41.83 -189.84 47.85 -28.09] is -K (closed loop written A + BK).
+        let printed = [41.83, -189.84, 47.85, -28.09];
+        for (i, v) in printed.iter().enumerate() {
+            assert_abs_diff_eq!(-d.inner.gain[(0, i)], *v, epsilon = 6e-3);
+        }
+        // (3.39) rows 3-4 and B, to 0.1 %.
+        #[rustfmt::skip]
+        let a39 = [
+            [64.019, -289.00, 61.574, -42.999],
+            [147.507, -643.282, 141.874, -99.147],
+        ];
+        for (i, row) in a39.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                let got = d.closed_loop.a[(2 + i, j)];
+                assert!(
+                    (got - v).abs() <= 1e-3 * v.abs(),
+                    "({},{}) {got} vs {v}",
+                    2 + i,
+                    j
+                );
+            }
+        }
+        assert_abs_diff_eq!(d.b[(2, 0)], 1.530, epsilon = 5e-4);
+        assert_abs_diff_eq!(d.b[(3, 0)], 3.526, epsilon = 1e-3);
+        Ok(())
+    }
+
+    #[test]
+    fn outer_gain_matches_printed_kd() -> Result<(), Error> {
+        let d = design(&SipParams::default(), INNER_Q_DIAG, INNER_R)?;
+        let kd = outer_design(&d, Hold::Spshi, 0.3, 0.2, OUTER_Q_DIAG, OUTER_R)?;
+        // Printed K_d = [-8.63 12.80 -7.99 5.45]; the third entry is -11.99 here: a
+        // misprint (the other three agree to the last digit), see REPRODUCTION.md.
+        assert_abs_diff_eq!(kd.gain[(0, 0)], -8.63, epsilon = 6e-3);
+        assert_abs_diff_eq!(kd.gain[(0, 1)], 12.80, epsilon = 6e-3);
+        assert_abs_diff_eq!(kd.gain[(0, 2)], -11.99, epsilon = 6e-3);
+        assert_abs_diff_eq!(kd.gain[(0, 3)], 5.45, epsilon = 6e-3);
+        Ok(())
+    }
+
+    #[test]
+    fn frictionless_inner_loop_settles() -> Result<(), Error> {
+        let cfg = SipConfig {
+            friction: FrictionModel::None,
+            segment_s: 5.0,
+            duties: vec![],
+            cart_resolution_m: 0.0,
+            pendulum_resolution_rad: 0.0,
+            ..SipConfig::default()
+        };
+        let run = simulate(&cfg)?;
+        assert!(run.stayed_upright);
+        let last = *run.trace.x_m.last().unwrap_or(&1.0);
+        assert!(last.abs() < 1e-4, "cart at {last}");
+        Ok(())
+    }
+
+    #[test]
+    fn rejects_bad_period() {
+        let cfg = SipConfig {
+            period_s: 0.3333,
+            ..SipConfig::default()
+        };
+        assert!(matches!(
+            simulate(&cfg),
+            Err(Error::InvalidSimParameter { .. })
+        ));
+    }
+
+    #[test]
+    fn thesis_mu_as_coulomb_force_cannot_be_held() -> Result<(), Error> {
+        // mu (Mc + Mp) g = 16.6 N of Coulomb friction against at most 17.3 N of motor
+        // force at 10 V: the inner loop cannot balance the pendulum (documented finding).
+        let cfg = SipConfig {
+            segment_s: 20.0,
+            duties: vec![],
+            ..SipConfig::default()
+        };
+        assert!(cfg.params.coulomb_force_n() > 16.0);
+        assert!(!simulate(&cfg)?.stayed_upright);
+        Ok(())
+    }
+
+    #[test]
+    fn calibrated_friction_reproduces_inner_loop_oscillation() -> Result<(), Error> {
+        // Table 3.2: |x|avg = 16.440 mm, |u|avg = 0.806 V with the inner loop only.
+        let cfg = SipConfig {
+            duties: vec![],
+            ..SipConfig::default()
+        };
+        let run = simulate(&cfg)?;
+        assert!(run.stayed_upright);
+        let s = &run.segments[0];
+        assert!((s.x_abs_avg_mm - 16.44).abs() < 1.5, "{s:?}");
+        assert!((s.u_abs_avg_v - 0.806).abs() < 0.2, "{s:?}");
+        Ok(())
+    }
+
+    #[test]
+    fn outer_loop_reduces_cart_oscillation() -> Result<(), Error> {
+        let run = simulate(&SipConfig::default())?;
+        assert!(run.stayed_upright);
+        assert!(run.best_reduction_pct > 10.0, "{:?}", run.segments);
+        Ok(())
+    }
+}
