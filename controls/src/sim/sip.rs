@@ -472,10 +472,12 @@ mod tests {
         // mu (Mc + Mp) g = 16.6 N of Coulomb friction against at most 17.3 N of motor
         // force at 10 V: the inner loop cannot balance the pendulum (documented finding).
         let cfg = SipConfig {
+            params: SipParams::default(),
             segment_s: 20.0,
             duties: vec![],
             ..SipConfig::default()
         };
+        assert_abs_diff_eq!(cfg.params.mu, 1.45);
         assert!(cfg.params.coulomb_force_n() > 16.0);
         assert!(!simulate(&cfg)?.stayed_upright);
         Ok(())
