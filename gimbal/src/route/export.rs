@@ -1,0 +1,795 @@
+//! Mission files for each sortie and the plan-wide outputs.
+//!
+//! * QGroundControl `.plan` (JSON, mission version 2, `SimpleItem`s; see
+//!   <https://docs.qgroundcontrol.com/master/en/qgc-dev-guide/file_formats/plan.html>).
+//! * QGC WPL 110 `.waypoints` (tab-separated; row 0 = home; see
+//!   <https://mavlink.io/en/file_formats/>).
+//! * Litchi CSV (the DJI path used for the study's Inspire 1): the Litchi Mission
+//!   Hub column header, at most 99 waypoints.
+//! * KML (Google Earth; `lon,lat,alt` tuples, altitude relative to the ground).
+//! * GeoJSON (RFC 7946; positions `[lon, lat]`).
+//! * `summary.json` (FORMATS.md section 5).
+//!
+//! Every writer returns the file's text; the caller writes it (atomically).
+//! Readers for the mission formats are here too, for round-trip checks.
+
+use serde_json::{Value, json};
+
+use crate::Error;
+use crate::route::config::LatLon;
+use crate::route::model::{M_PER_FT, Orchard, Xy};
+use crate::route::plan::{Plan, Sortie};
+
+/// MAVLink command ids used in the missions (MAV_CMD enum).
+pub mod mav_cmd {
+    /// MAV_CMD_NAV_WAYPOINT: params [hold, accept radius, pass radius, yaw, lat, lon, alt].
+    pub const NAV_WAYPOINT: u16 = 16;
+    /// MAV_CMD_NAV_RETURN_TO_LAUNCH.
+    pub const NAV_RETURN_TO_LAUNCH: u16 = 20;
+    /// MAV_CMD_NAV_LAND.
+    pub const NAV_LAND: u16 = 21;
+    /// MAV_CMD_NAV_TAKEOFF: params [pitch, -, -, yaw, lat, lon, alt].
+    pub const NAV_TAKEOFF: u16 = 22;
+    /// MAV_CMD_DO_CHANGE_SPEED: params [speed type (1 = ground), speed m/s, throttle (-1 = no change), ...].
+    pub const DO_CHANGE_SPEED: u16 = 178;
+    /// MAV_CMD_DO_MOUNT_CONTROL: params [pitch, roll, yaw, -, -, -, mount mode].
+    pub const DO_MOUNT_CONTROL: u16 = 205;
+    /// MAV_CMD_VIDEO_START_CAPTURE: params [stream id (0 = all), status frequency, ...].
+    pub const VIDEO_START_CAPTURE: u16 = 2500;
+    /// MAV_CMD_VIDEO_STOP_CAPTURE: params [stream id, ...].
+    pub const VIDEO_STOP_CAPTURE: u16 = 2501;
+}
+
+/// MAV_FRAME_GLOBAL (absolute altitude): the WPL home row.
+const FRAME_GLOBAL: u8 = 0;
+/// MAV_FRAME_MISSION: non-navigation items.
+const FRAME_MISSION: u8 = 2;
+/// MAV_FRAME_GLOBAL_RELATIVE_ALT: altitude relative to home.
+const FRAME_GLOBAL_RELATIVE_ALT: u8 = 3;
+/// MAV_MOUNT_MODE_MAVLINK_TARGETING: the mount follows the angles it is sent.
+const MOUNT_MODE_MAVLINK_TARGETING: f64 = 2.0;
+/// Speed type "ground speed" of DO_CHANGE_SPEED.
+const SPEED_TYPE_GROUND: f64 = 1.0;
+/// QGC `firmwareType`: MAV_AUTOPILOT_PX4.
+const FIRMWARE_PX4: u8 = 12;
+/// QGC `vehicleType`: MAV_TYPE_QUADROTOR.
+const VEHICLE_QUADROTOR: u8 = 2;
+/// Litchi's per-mission waypoint limit.
+pub const LITCHI_MAX_WAYPOINTS: usize = 99;
+
+/// What the camera does on arriving at a waypoint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VideoAction {
+    /// Start recording (the leg's entry).
+    Start,
+    /// Stop recording (the leg's exit).
+    Stop,
+}
+
+/// A waypoint of a sortie (the two ends of every leg).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Waypoint {
+    /// Position.
+    pub pos: LatLon,
+    /// Local position (ft from home).
+    pub xy: Xy,
+    /// Altitude above home (ft).
+    pub alt_ft: f64,
+    /// Aircraft (and camera) heading, degrees clockwise from north, 0..360.
+    pub yaw_deg: f64,
+    /// Camera pitch (deg, negative = down).
+    pub gimbal_pitch_deg: f64,
+    /// Ground speed from this waypoint to the next (ft/s).
+    pub speed_after_ft_s: f64,
+    /// Video action on arrival.
+    pub action: VideoAction,
+    /// `"A-1..A-12 start"`-style label.
+    pub label: String,
+}
+
+fn round(x: f64, decimals: i32) -> f64 {
+    let f = 10f64.powi(decimals);
+    let r = (x * f).round() / f;
+    if r == 0.0 { 0.0 } else { r }
+}
+
+/// Heading of travel `a -> b`, degrees clockwise from north, in [0, 360).
+pub fn heading_deg(a: Xy, b: Xy) -> f64 {
+    (b.x - a.x).atan2(b.y - a.y).to_degrees().rem_euclid(360.0)
+}
+
+/// The sortie's waypoints: entry and exit of every leg.
+pub fn waypoints(plan: &Plan, sortie: &Sortie) -> Vec<Waypoint> {
+    let fm = &plan.flight;
+    let mut out = Vec::with_capacity(2 * sortie.legs.len());
+    for leg in &sortie.legs {
+        let yaw = round(
+            (heading_deg(leg.entry, leg.exit) + fm.camera_yaw_offset_deg).rem_euclid(360.0),
+            2,
+        );
+        let (lo, hi) = (
+            leg.sections.first().copied().unwrap_or(0),
+            leg.sections.last().copied().unwrap_or(0),
+        );
+        let name = if lo == hi {
+            format!("{}-{lo}", leg.row)
+        } else {
+            format!("{}-{lo}..{}-{hi}", leg.row, leg.row)
+        };
+        for (xy, action, speed, what) in [
+            (leg.entry, VideoAction::Start, fm.inspect_speed_ft_s, "start"),
+            (leg.exit, VideoAction::Stop, fm.transit_speed_ft_s, "end"),
+        ] {
+            let p = plan.frame.to_latlon(xy);
+            out.push(Waypoint {
+                pos: LatLon {
+                    lat: round(p.lat, 9),
+                    lon: round(p.lon, 9),
+                },
+                xy,
+                alt_ft: fm.altitude_ft,
+                yaw_deg: yaw,
+                gimbal_pitch_deg: round(fm.gimbal_pitch_deg, 2),
+                speed_after_ft_s: speed,
+                action,
+                label: format!("{name} {what}"),
+            });
+        }
+    }
+    out
+}
+
+/// One MAVLink mission item (the content shared by `.plan` and `.waypoints`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissionItem {
+    /// MAV_CMD id.
+    pub command: u16,
+    /// MAV_FRAME.
+    pub frame: u8,
+    /// The seven parameters (5..7 = lat, lon, alt for navigation items).
+    pub params: [f64; 7],
+}
+
+/// The sortie's mission: takeoff, per leg (speed, waypoint with yaw, mount pitch,
+/// speed, video start, waypoint, video stop), then return to launch.
+pub fn mission_items(plan: &Plan, sortie: &Sortie) -> Vec<MissionItem> {
+    let fm = &plan.flight;
+    let alt_m = round(fm.altitude_ft * M_PER_FT, 3);
+    let wps = waypoints(plan, sortie);
+    let home = plan.home;
+    let first_yaw = wps.first().map_or(0.0, |w| w.yaw_deg);
+    let nav = |cmd: u16, w: &Waypoint| MissionItem {
+        command: cmd,
+        frame: FRAME_GLOBAL_RELATIVE_ALT,
+        params: [0.0, 0.0, 0.0, w.yaw_deg, w.pos.lat, w.pos.lon, alt_m],
+    };
+    let cmd = |command: u16, p: [f64; 7]| MissionItem {
+        command,
+        frame: FRAME_MISSION,
+        params: p,
+    };
+    let speed = |mps: f64| {
+        cmd(
+            mav_cmd::DO_CHANGE_SPEED,
+            [SPEED_TYPE_GROUND, round(mps, 4), -1.0, 0.0, 0.0, 0.0, 0.0],
+        )
+    };
+    let mut items = vec![MissionItem {
+        command: mav_cmd::NAV_TAKEOFF,
+        frame: FRAME_GLOBAL_RELATIVE_ALT,
+        params: [0.0, 0.0, 0.0, first_yaw, home.lat, home.lon, alt_m],
+    }];
+    items.push(speed(fm.transit_speed_mps()));
+    for pair in wps.chunks(2) {
+        let [start, end] = pair else { continue };
+        items.push(nav(mav_cmd::NAV_WAYPOINT, start));
+        items.push(cmd(
+            mav_cmd::DO_MOUNT_CONTROL,
+            [
+                start.gimbal_pitch_deg,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                MOUNT_MODE_MAVLINK_TARGETING,
+            ],
+        ));
+        items.push(speed(fm.inspect_speed_mps()));
+        items.push(cmd(mav_cmd::VIDEO_START_CAPTURE, [0.0; 7]));
+        items.push(nav(mav_cmd::NAV_WAYPOINT, end));
+        items.push(cmd(mav_cmd::VIDEO_STOP_CAPTURE, [0.0; 7]));
+        items.push(speed(fm.transit_speed_mps()));
+    }
+    items.push(cmd(mav_cmd::NAV_RETURN_TO_LAUNCH, [0.0; 7]));
+    items
+}
+
+fn is_nav(command: u16) -> bool {
+    command < 100
+}
+
+/// The QGroundControl `.plan` file of a sortie (pretty JSON).
+pub fn qgc_plan(plan: &Plan, sortie: &Sortie) -> String {
+    let items: Vec<Value> = mission_items(plan, sortie)
+        .iter()
+        .enumerate()
+        .map(|(i, it)| {
+            let params: Vec<Value> = it.params.iter().map(|&p| json!(p)).collect();
+            if is_nav(it.command) && it.command != mav_cmd::NAV_RETURN_TO_LAUNCH {
+                json!({
+                    "AMSLAltAboveTerrain": null,
+                    "Altitude": it.params[6],
+                    "AltitudeMode": 1,
+                    "autoContinue": true,
+                    "command": it.command,
+                    "doJumpId": i + 1,
+                    "frame": it.frame,
+                    "params": params,
+                    "type": "SimpleItem",
+                })
+            } else {
+                json!({
+                    "autoContinue": true,
+                    "command": it.command,
+                    "doJumpId": i + 1,
+                    "frame": it.frame,
+                    "params": params,
+                    "type": "SimpleItem",
+                })
+            }
+        })
+        .collect();
+    let v = json!({
+        "fileType": "Plan",
+        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "groundStation": "QGroundControl",
+        "mission": {
+            "cruiseSpeed": round(plan.flight.transit_speed_mps(), 4),
+            "firmwareType": FIRMWARE_PX4,
+            "globalPlanAltitudeMode": 1,
+            "hoverSpeed": round(plan.flight.inspect_speed_mps(), 4),
+            "items": items,
+            "plannedHomePosition": [plan.home.lat, plan.home.lon, 0.0],
+            "vehicleType": VEHICLE_QUADROTOR,
+            "version": 2,
+        },
+        "rallyPoints": {"points": [], "version": 2},
+        "version": 1,
+    });
+    serde_json::to_string_pretty(&v).unwrap_or_default() + "\n"
+}
+
+fn parse_err(file: &str, message: String) -> Error {
+    Error::Parse {
+        file: file.to_string(),
+        message,
+    }
+}
+
+/// Reads the mission items and home of a QGroundControl `.plan` (SimpleItems only).
+///
+/// # Errors
+/// [`Error::Parse`] when the JSON is not a plan of SimpleItems.
+pub fn read_qgc_plan(text: &str) -> Result<(LatLon, Vec<MissionItem>), Error> {
+    let e = |m: &str| parse_err(".plan", m.to_string());
+    let v: Value = serde_json::from_str(text).map_err(|x| parse_err(".plan", x.to_string()))?;
+    if v["fileType"] != "Plan" {
+        return Err(e("fileType is not \"Plan\""));
+    }
+    let m = &v["mission"];
+    if m["version"] != 2 {
+        return Err(e("mission.version is not 2"));
+    }
+    let home = LatLon {
+        lat: m["plannedHomePosition"][0].as_f64().ok_or_else(|| e("no home"))?,
+        lon: m["plannedHomePosition"][1].as_f64().ok_or_else(|| e("no home"))?,
+    };
+    let mut out = Vec::new();
+    for it in m["items"].as_array().ok_or_else(|| e("no mission.items"))? {
+        if it["type"] != "SimpleItem" {
+            return Err(e("only SimpleItems are supported"));
+        }
+        let p = it["params"].as_array().filter(|p| p.len() == 7).ok_or_else(|| e("params must have 7 entries"))?;
+        let mut params = [0.0; 7];
+        for (d, s) in params.iter_mut().zip(p) {
+            *d = s.as_f64().unwrap_or(f64::NAN);
+        }
+        out.push(MissionItem {
+            command: it["command"].as_u64().ok_or_else(|| e("command"))? as u16,
+            frame: it["frame"].as_u64().ok_or_else(|| e("frame"))? as u8,
+            params,
+        });
+    }
+    Ok((home, out))
+}
+
+/// The QGC WPL 110 `.waypoints` file of a sortie: header, home row 0, then the items.
+pub fn qgc_wpl(plan: &Plan, sortie: &Sortie) -> String {
+    let mut s = String::from("QGC WPL 110\n");
+    s += &format!(
+        "0\t1\t{FRAME_GLOBAL}\t{}\t0\t0\t0\t0\t{}\t{}\t0\t1\n",
+        mav_cmd::NAV_WAYPOINT,
+        plan.home.lat,
+        plan.home.lon
+    );
+    for (i, it) in mission_items(plan, sortie).iter().enumerate() {
+        let p = it.params.map(|x| x.to_string());
+        s += &format!(
+            "{}\t0\t{}\t{}\t{}\t1\n",
+            i + 1,
+            it.frame,
+            it.command,
+            p.join("\t")
+        );
+    }
+    s
+}
+
+/// Reads a QGC WPL 110 file: the home row and the items after it.
+///
+/// # Errors
+/// [`Error::Parse`] naming the bad line.
+pub fn read_qgc_wpl(text: &str) -> Result<(LatLon, Vec<MissionItem>), Error> {
+    let mut lines = text.lines();
+    if lines.next().map(str::trim) != Some("QGC WPL 110") {
+        return Err(parse_err(".waypoints", "first line is not \"QGC WPL 110\"".into()));
+    }
+    let mut home = None;
+    let mut items = Vec::new();
+    for (n, line) in lines.enumerate() {
+        let f: Vec<&str> = line.split('\t').collect();
+        let bad = || parse_err(".waypoints", format!("line {}: expected 12 tab-separated fields", n + 2));
+        if f.len() != 12 {
+            return Err(bad());
+        }
+        let num = |i: usize| f[i].parse::<f64>().map_err(|_| bad());
+        let index = num(0)? as usize;
+        if index != n {
+            return Err(parse_err(".waypoints", format!("line {}: index {index}, expected {n}", n + 2)));
+        }
+        let mut params = [0.0; 7];
+        for (k, p) in params.iter_mut().enumerate() {
+            *p = num(4 + k)?;
+        }
+        let item = MissionItem {
+            command: num(3)? as u16,
+            frame: num(2)? as u8,
+            params,
+        };
+        if n == 0 {
+            home = Some(LatLon {
+                lat: params[4],
+                lon: params[5],
+            });
+        } else {
+            items.push(item);
+        }
+    }
+    Ok((home.ok_or_else(|| parse_err(".waypoints", "no home row".into()))?, items))
+}
+
+/// The Litchi Mission Hub CSV header (15 action pairs).
+pub fn litchi_header() -> Vec<String> {
+    let mut h: Vec<String> = [
+        "latitude",
+        "longitude",
+        "altitude(m)",
+        "heading(deg)",
+        "curvesize(m)",
+        "rotationdir",
+        "gimbalmode",
+        "gimbalpitchangle",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    for i in 1..=15 {
+        h.push(format!("actiontype{i}"));
+        h.push(format!("actionparam{i}"));
+    }
+    for s in [
+        "altitudemode",
+        "speed(m/s)",
+        "poi_latitude",
+        "poi_longitude",
+        "poi_altitude(m)",
+        "poi_altitudemode",
+        "photo_timeinterval",
+        "photo_distinterval",
+    ] {
+        h.push(s.to_string());
+    }
+    h
+}
+
+/// Litchi action: start recording.
+const LITCHI_START_RECORDING: i32 = 2;
+/// Litchi action: stop recording.
+const LITCHI_STOP_RECORDING: i32 = 3;
+/// Litchi gimbal mode: interpolate the pitch between waypoints.
+const LITCHI_GIMBAL_INTERPOLATE: i32 = 2;
+
+/// The Litchi CSV of a sortie.
+///
+/// # Errors
+/// [`Error::TooManyWaypoints`] above [`LITCHI_MAX_WAYPOINTS`] (the planner never
+/// produces such a sortie).
+pub fn litchi_csv(plan: &Plan, sortie: &Sortie) -> Result<String, Error> {
+    let wps = waypoints(plan, sortie);
+    if wps.len() > LITCHI_MAX_WAYPOINTS {
+        return Err(Error::TooManyWaypoints {
+            sortie: sortie.index,
+            count: wps.len(),
+            max: LITCHI_MAX_WAYPOINTS,
+            tool: "Litchi",
+        });
+    }
+    let mut s = litchi_header().join(",") + "\n";
+    for w in &wps {
+        let action = match w.action {
+            VideoAction::Start => LITCHI_START_RECORDING,
+            VideoAction::Stop => LITCHI_STOP_RECORDING,
+        };
+        let mut f: Vec<String> = vec![
+            w.pos.lat.to_string(),
+            w.pos.lon.to_string(),
+            round(w.alt_ft * M_PER_FT, 3).to_string(),
+            w.yaw_deg.to_string(),
+            "0".into(),
+            "0".into(),
+            LITCHI_GIMBAL_INTERPOLATE.to_string(),
+            w.gimbal_pitch_deg.to_string(),
+            action.to_string(),
+            "0".into(),
+        ];
+        for _ in 1..15 {
+            f.push("-1".into());
+            f.push("0".into());
+        }
+        // altitudemode 0 = relative to the takeoff point; speed in m/s to the next waypoint.
+        f.push("0".into());
+        f.push(round(w.speed_after_ft_s * M_PER_FT, 4).to_string());
+        f.extend(["0", "0", "0", "0", "-1", "-1"].map(String::from));
+        s += &f.join(",");
+        s.push('\n');
+    }
+    Ok(s)
+}
+
+/// A waypoint read back from a Litchi CSV.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LitchiWaypoint {
+    /// Position.
+    pub pos: LatLon,
+    /// Altitude (m).
+    pub altitude_m: f64,
+    /// Heading (deg).
+    pub heading_deg: f64,
+    /// Gimbal pitch (deg).
+    pub gimbal_pitch_deg: f64,
+    /// First action type.
+    pub action1: i32,
+    /// Speed (m/s).
+    pub speed_mps: f64,
+}
+
+/// Reads a Litchi CSV (checks the header).
+///
+/// # Errors
+/// [`Error::Parse`] on a wrong header or a bad number.
+pub fn read_litchi_csv(text: &str) -> Result<Vec<LitchiWaypoint>, Error> {
+    let e = |m: String| parse_err("litchi.csv", m);
+    let mut rd = csv::Reader::from_reader(text.as_bytes());
+    let header: Vec<String> = rd
+        .headers()
+        .map_err(|x| e(x.to_string()))?
+        .iter()
+        .map(str::to_string)
+        .collect();
+    if header != litchi_header() {
+        return Err(e("header is not the Litchi header".into()));
+    }
+    let col = |n: &str| header.iter().position(|h| h == n).unwrap_or(0);
+    let (lat, lon, alt, hd, gp, a1, sp) = (
+        col("latitude"),
+        col("longitude"),
+        col("altitude(m)"),
+        col("heading(deg)"),
+        col("gimbalpitchangle"),
+        col("actiontype1"),
+        col("speed(m/s)"),
+    );
+    let mut out = Vec::new();
+    for (n, rec) in rd.records().enumerate() {
+        let rec = rec.map_err(|x| e(x.to_string()))?;
+        let num = |i: usize| {
+            rec.get(i)
+                .and_then(|s| s.parse::<f64>().ok())
+                .ok_or_else(|| e(format!("line {}: column {} is not a number", n + 2, header[i])))
+        };
+        out.push(LitchiWaypoint {
+            pos: LatLon {
+                lat: num(lat)?,
+                lon: num(lon)?,
+            },
+            altitude_m: num(alt)?,
+            heading_deg: num(hd)?,
+            gimbal_pitch_deg: num(gp)?,
+            action1: num(a1)? as i32,
+            speed_mps: num(sp)?,
+        });
+    }
+    Ok(out)
+}
+
+fn xml_escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// The KML of a sortie: the flight path (home at ground, climb, legs, home) and one
+/// placemark per waypoint.
+pub fn kml(plan: &Plan, sortie: &Sortie) -> String {
+    let alt_m = round(plan.flight.altitude_ft * M_PER_FT, 3);
+    let wps = waypoints(plan, sortie);
+    let h = plan.home;
+    let mut path = vec![format!("{},{},0", h.lon, h.lat), format!("{},{},{alt_m}", h.lon, h.lat)];
+    path.extend(wps.iter().map(|w| format!("{},{},{alt_m}", w.pos.lon, w.pos.lat)));
+    path.push(format!("{},{},{alt_m}", h.lon, h.lat));
+    path.push(format!("{},{},0", h.lon, h.lat));
+    let mut s = String::from(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<kml xmlns=\"http://www.opengis.net/kml/2.2\">\n<Document>\n",
+    );
+    s += &format!("<name>sortie {}</name>\n", sortie.index);
+    s += &format!(
+        "<Placemark>\n<name>sortie {} path</name>\n<LineString>\n<altitudeMode>relativeToGround</altitudeMode>\n<coordinates>{}</coordinates>\n</LineString>\n</Placemark>\n",
+        sortie.index,
+        path.join(" ")
+    );
+    for (i, w) in wps.iter().enumerate() {
+        s += &format!(
+            "<Placemark>\n<name>WP{} {}</name>\n<Point>\n<altitudeMode>relativeToGround</altitudeMode>\n<coordinates>{},{},{alt_m}</coordinates>\n</Point>\n</Placemark>\n",
+            i + 1,
+            xml_escape(&w.label),
+            w.pos.lon,
+            w.pos.lat
+        );
+    }
+    s += "</Document>\n</kml>\n";
+    s
+}
+
+/// Reads every `<coordinates>` element of a KML as `(lon, lat, alt)` lists, in order.
+///
+/// # Errors
+/// [`Error::Parse`] on a tuple that is not three numbers.
+pub fn read_kml_coordinates(text: &str) -> Result<Vec<Vec<[f64; 3]>>, Error> {
+    let mut out = Vec::new();
+    let mut rest = text;
+    while let Some(a) = rest.find("<coordinates>") {
+        let after = &rest[a + "<coordinates>".len()..];
+        let Some(b) = after.find("</coordinates>") else {
+            return Err(parse_err(".kml", "unclosed <coordinates>".into()));
+        };
+        let mut list = Vec::new();
+        for tuple in after[..b].split_whitespace() {
+            let v: Vec<f64> = tuple.split(',').filter_map(|x| x.parse().ok()).collect();
+            let [lon, lat, alt] = v[..] else {
+                return Err(parse_err(".kml", format!("bad tuple {tuple:?}")));
+            };
+            list.push([lon, lat, alt]);
+        }
+        out.push(list);
+        rest = &after[b..];
+    }
+    Ok(out)
+}
+
+fn lonlat(plan: &Plan, p: Xy) -> Value {
+    let q = plan.frame.to_latlon(p);
+    json!([round(q.lon, 9), round(q.lat, 9)])
+}
+
+/// `route.geojson`: one LineString per sortie (home -> legs -> home), one per row,
+/// and one per filmed section in targeted plans; positions `[lon, lat]`.
+pub fn geojson(plan: &Plan, orchard: &Orchard) -> String {
+    let mut features = Vec::new();
+    for r in &orchard.rows {
+        features.push(json!({
+            "type": "Feature",
+            "properties": {"kind": "row", "id": r.id, "block": r.block, "sections": r.sections},
+            "geometry": {"type": "LineString", "coordinates": [lonlat(plan, r.start), lonlat(plan, r.end)]},
+        }));
+    }
+    for s in &plan.sorties {
+        let mut coords = vec![json!([plan.home.lon, plan.home.lat])];
+        for l in &s.legs {
+            coords.push(lonlat(plan, l.entry));
+            coords.push(lonlat(plan, l.exit));
+        }
+        coords.push(json!([plan.home.lon, plan.home.lat]));
+        features.push(json!({
+            "type": "Feature",
+            "properties": {"kind": "sortie", "index": s.index, "rows": s.rows(),
+                           "distance_ft": round(s.distance_ft, 2), "flight_time_s": round(s.flight_time_s, 2)},
+            "geometry": {"type": "LineString", "coordinates": coords},
+        }));
+        if plan.mode == crate::route::plan::PlanMode::Targeted {
+            for l in &s.legs {
+                let Some(ri) = orchard.row_index(&l.row) else { continue };
+                for &k in &l.sections {
+                    let Some((a, b)) = orchard.rows[ri].section_span(k) else { continue };
+                    features.push(json!({
+                        "type": "Feature",
+                        "properties": {"kind": "section", "id": crate::route::model::section_id(&l.row, k),
+                                       "sortie": s.index,
+                                       "emitters": crate::route::model::section_emitters(&l.row, k)},
+                        "geometry": {"type": "LineString", "coordinates": [lonlat(plan, a), lonlat(plan, b)]},
+                    }));
+                }
+            }
+        }
+    }
+    let v = json!({"type": "FeatureCollection", "features": features});
+    serde_json::to_string_pretty(&v).unwrap_or_default() + "\n"
+}
+
+/// `summary.json` (FORMATS.md section 5) plus the plan's mode, method, flight model,
+/// coverage and warnings.
+pub fn summary(plan: &Plan) -> Value {
+    let sorties: Vec<Value> = plan
+        .sorties
+        .iter()
+        .map(|s| {
+            json!({
+                "index": s.index,
+                "rows": s.rows(),
+                "sections": s.section_ids(),
+                "distance_ft": round(s.distance_ft, 2),
+                "flight_time_s": round(s.flight_time_s, 2),
+                "battery_margin_s": round(s.battery_margin_s, 2),
+                "waypoints": 2 * s.legs.len(),
+            })
+        })
+        .collect();
+    let fm = &plan.flight;
+    json!({
+        "sorties": sorties,
+        "battery_s": round(fm.battery_s, 2),
+        "wind_mps": fm.wind_mps,
+        "reserve_s": round(fm.reserve_s, 2),
+        "mode": plan.mode,
+        "method": plan.method,
+        "inspect_speed_ft_s": round(fm.inspect_speed_ft_s, 4),
+        "transit_speed_ft_s": fm.transit_speed_ft_s,
+        "altitude_ft": fm.altitude_ft,
+        "gimbal_pitch_deg": round(fm.gimbal_pitch_deg, 2),
+        "coverage": {
+            "footprint_across_ft": round(plan.coverage.footprint_across_ft, 2),
+            "footprint_along_ft": round(plan.coverage.footprint_along_ft, 2),
+            "max_frame_interval_s": round(plan.coverage.max_frame_interval_s, 3),
+            "video_frame_overlap": round(plan.coverage.video_frame_overlap, 4),
+        },
+        "warnings": plan.warnings,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::route::config::OrchardConfig;
+    use crate::route::plan::{SectionRef, plan_coverage, plan_targeted};
+    use approx::assert_relative_eq;
+    use std::path::Path;
+
+    fn plans() -> Result<Vec<Plan>, Error> {
+        let o = Orchard::new(
+            OrchardConfig::from_toml(include_str!("../../data/ORCHARD.toml"), "t")?,
+            Path::new("."),
+        )?;
+        let flags = [("B", 3), ("B", 4), ("E", 9), ("H", 1)].map(|(r, k)| SectionRef {
+            row: r.into(),
+            section: k,
+        });
+        Ok(vec![plan_coverage(&o, 0.0)?, plan_targeted(&o, &flags, 4.0)?])
+    }
+
+    #[test]
+    fn qgc_plan_round_trip() -> Result<(), Error> {
+        for p in plans()? {
+            for s in &p.sorties {
+                let (home, items) = read_qgc_plan(&qgc_plan(&p, s))?;
+                assert_eq!(home, p.home);
+                let want = mission_items(&p, s);
+                assert_eq!(items, want);
+                assert_eq!(items[0].command, mav_cmd::NAV_TAKEOFF);
+                assert_eq!(items.last().map(|i| i.command), Some(mav_cmd::NAV_RETURN_TO_LAUNCH));
+                let wps: Vec<&MissionItem> =
+                    items.iter().filter(|i| i.command == mav_cmd::NAV_WAYPOINT).collect();
+                assert_eq!(wps.len(), 2 * s.legs.len());
+                // Waypoints are where the legs are, to better than 1 cm.
+                for (w, ww) in wps.iter().zip(waypoints(&p, s)) {
+                    let xy = p.frame.to_xy(LatLon { lat: w.params[4], lon: w.params[5] });
+                    assert!(xy.dist(ww.xy) < 0.03);
+                    assert_eq!(w.frame, FRAME_GLOBAL_RELATIVE_ALT);
+                }
+                let v: Value = serde_json::from_str(&qgc_plan(&p, s)).map_err(|e| Error::Plot(e.to_string()))?;
+                assert_eq!(v["mission"]["firmwareType"], 12);
+                assert_eq!(v["groundStation"], "QGroundControl");
+            }
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn wpl_round_trip_and_tabs() -> Result<(), Error> {
+        for p in plans()? {
+            for s in &p.sorties {
+                let text = qgc_wpl(&p, s);
+                assert!(text.lines().skip(1).all(|l| l.split('\t').count() == 12));
+                let (home, items) = read_qgc_wpl(&text)?;
+                assert_eq!(home, p.home);
+                assert_eq!(items, mission_items(&p, s));
+            }
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn litchi_round_trip() -> Result<(), Error> {
+        for p in plans()? {
+            for s in &p.sorties {
+                let back = read_litchi_csv(&litchi_csv(&p, s)?)?;
+                let wps = waypoints(&p, s);
+                assert_eq!(back.len(), wps.len());
+                for (b, w) in back.iter().zip(&wps) {
+                    assert_eq!(b.pos, w.pos);
+                    assert_relative_eq!(b.altitude_m, 30.0 * M_PER_FT, epsilon = 1e-3);
+                    assert_eq!(b.heading_deg, w.yaw_deg);
+                    assert!((0.0..360.0).contains(&b.heading_deg));
+                    let want = if w.action == VideoAction::Start { 2 } else { 3 };
+                    assert_eq!(b.action1, want);
+                }
+                assert_eq!(litchi_header().len(), 8 + 30 + 8);
+            }
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn kml_and_geojson_round_trip() -> Result<(), Error> {
+        let o = Orchard::new(
+            OrchardConfig::from_toml(include_str!("../../data/ORCHARD.toml"), "t")?,
+            Path::new("."),
+        )?;
+        for p in plans()? {
+            for s in &p.sorties {
+                let c = read_kml_coordinates(&kml(&p, s))?;
+                let wps = waypoints(&p, s);
+                assert_eq!(c.len(), 1 + wps.len());
+                assert_eq!(c[0].len(), wps.len() + 4);
+                for (t, w) in c[0][2..].iter().zip(&wps) {
+                    assert_eq!((t[0], t[1]), (w.pos.lon, w.pos.lat));
+                }
+            }
+            let g: Value = serde_json::from_str(&geojson(&p, &o)).map_err(|e| Error::Plot(e.to_string()))?;
+            let f = g["features"].as_array().cloned().unwrap_or_default();
+            let first_row = &f[0]["geometry"]["coordinates"][0];
+            // [lon, lat] order: longitude first (about -85), latitude second (about 42.9).
+            assert_relative_eq!(first_row[0].as_f64().unwrap_or(0.0), -85.2590, epsilon = 1e-7);
+            assert_relative_eq!(first_row[1].as_f64().unwrap_or(0.0), 42.8735, epsilon = 1e-7);
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn heading_convention() {
+        let o = Xy::default();
+        assert_eq!(heading_deg(o, Xy { x: 0.0, y: 1.0 }), 0.0);
+        assert_eq!(heading_deg(o, Xy { x: 1.0, y: 0.0 }), 90.0);
+        assert_eq!(heading_deg(o, Xy { x: -1.0, y: 0.0 }), 270.0);
+    }
+}

@@ -1,0 +1,393 @@
+//! The orchard geometry: a local plane around home, rows and their sections.
+//!
+//! # Section ids
+//! Section `k` (1-based) of row `R` is `"R-k"` and covers row positions
+//! `[(k-1) L, k L)` from the row's start end, `L = trees_per_section x tree_spacing_ft`
+//! (the last one may be shorter). A section is what one in-line flow sensor watches:
+//! three manifolds of three emitters (thesis 5.2.4), i.e. the manifolds
+//! `R(3k-2)`, `R(3k-1)`, `R(3k)` in the thermal pipeline's emitter numbering
+//! (FORMATS.md section 1: row `A`, manifolds `A1..A13`). See [`section_emitters`].
+
+use std::path::Path;
+
+use crate::Error;
+use crate::route::config::{BlockConfig, LatLon, OrchardConfig, RowSide};
+
+/// Metres per foot (exact, international foot).
+pub const M_PER_FT: f64 = 0.3048;
+/// Mean Earth radius (m), IUGG.
+const EARTH_RADIUS_M: f64 = 6_371_008.8;
+/// Manifolds watched by one in-line sensor (thesis 5.2.4).
+pub const MANIFOLDS_PER_SECTION: u32 = 3;
+
+/// A point of the local plane: feet east and north of home.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Xy {
+    /// Feet east of home.
+    pub x: f64,
+    /// Feet north of home.
+    pub y: f64,
+}
+
+impl Xy {
+    /// Distance to `o` (ft).
+    pub fn dist(self, o: Xy) -> f64 {
+        (self.x - o.x).hypot(self.y - o.y)
+    }
+    /// `self + t (o - self)`.
+    pub fn lerp(self, o: Xy, t: f64) -> Xy {
+        Xy {
+            x: self.x + t * (o.x - self.x),
+            y: self.y + t * (o.y - self.y),
+        }
+    }
+}
+
+/// Local tangent plane at home (equirectangular; error below 1e-6 relative over a
+/// few km, far below GPS accuracy).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalFrame {
+    origin: LatLon,
+    ft_per_deg_lat: f64,
+    ft_per_deg_lon: f64,
+}
+
+impl LocalFrame {
+    /// The frame centred on `origin`.
+    pub fn new(origin: LatLon) -> Self {
+        let ft_per_deg_lat = EARTH_RADIUS_M.to_radians() / M_PER_FT;
+        Self {
+            origin,
+            ft_per_deg_lat,
+            ft_per_deg_lon: ft_per_deg_lat * origin.lat.to_radians().cos(),
+        }
+    }
+    /// Lat/lon to local feet.
+    pub fn to_xy(&self, p: LatLon) -> Xy {
+        Xy {
+            x: (p.lon - self.origin.lon) * self.ft_per_deg_lon,
+            y: (p.lat - self.origin.lat) * self.ft_per_deg_lat,
+        }
+    }
+    /// Local feet to lat/lon.
+    pub fn to_latlon(&self, p: Xy) -> LatLon {
+        LatLon {
+            lat: self.origin.lat + p.y / self.ft_per_deg_lat,
+            lon: self.origin.lon + p.x / self.ft_per_deg_lon,
+        }
+    }
+}
+
+/// One orchard row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// Row id (`"A"`, `"B"`, ... or `"N1"`, ...).
+    pub id: String,
+    /// Id of the block the row belongs to.
+    pub block: String,
+    /// Start end (row position 0 ft).
+    pub start: Xy,
+    /// Far end.
+    pub end: Xy,
+    /// Section length (ft).
+    pub section_length_ft: f64,
+    /// Number of sections.
+    pub sections: u32,
+}
+
+impl Row {
+    /// Row length (ft).
+    pub fn length_ft(&self) -> f64 {
+        self.start.dist(self.end)
+    }
+    /// The two ends of section `k` (1-based), from the start end outwards.
+    /// `None` when `k` is not a section of this row.
+    pub fn section_span(&self, k: u32) -> Option<(Xy, Xy)> {
+        if k == 0 || k > self.sections {
+            return None;
+        }
+        let len = self.length_ft();
+        let a = (f64::from(k - 1) * self.section_length_ft / len).min(1.0);
+        let b = (f64::from(k) * self.section_length_ft / len).min(1.0);
+        Some((self.start.lerp(self.end, a), self.start.lerp(self.end, b)))
+    }
+}
+
+/// The id of section `k` of row `row`: `"A-3"`.
+pub fn section_id(row: &str, k: u32) -> String {
+    format!("{row}-{k}")
+}
+
+/// The manifold ids (thermal report emitter ids) an in-line sensor of section `k`
+/// watches: `section_emitters("A", 2) == ["A4", "A5", "A6"]`.
+pub fn section_emitters(row: &str, k: u32) -> Vec<String> {
+    let first = (k.saturating_sub(1)) * MANIFOLDS_PER_SECTION + 1;
+    (first..first + MANIFOLDS_PER_SECTION)
+        .map(|m| format!("{row}{m}"))
+        .collect()
+}
+
+/// The section (1-based) holding manifold number `m` (1-based): the inverse of [`section_emitters`].
+pub fn section_of_manifold(m: u32) -> u32 {
+    m.saturating_sub(1) / MANIFOLDS_PER_SECTION + 1
+}
+
+/// Row ids of a block: a one-letter prefix counts in letters (A, B, ..., Z, AA, ...);
+/// any other prefix is followed by 1, 2, ....
+pub fn row_ids(prefix: &str, count: usize) -> Vec<String> {
+    let mut chars = prefix.chars();
+    match (chars.next(), chars.next()) {
+        (Some(c), None) if c.is_ascii_uppercase() => {
+            let first = (c as u8 - b'A') as usize;
+            (0..count).map(|i| letters(first + i)).collect()
+        }
+        _ => (1..=count).map(|i| format!("{prefix}{i}")).collect(),
+    }
+}
+
+/// Spreadsheet column name of index `n` (0 = A, 25 = Z, 26 = AA).
+fn letters(mut n: usize) -> String {
+    let mut s = Vec::new();
+    loop {
+        s.push(b'A' + (n % 26) as u8);
+        if n < 26 {
+            break;
+        }
+        n = n / 26 - 1;
+    }
+    s.reverse();
+    String::from_utf8_lossy(&s).into_owned()
+}
+
+/// The orchard in local coordinates.
+#[derive(Debug, Clone)]
+pub struct Orchard {
+    /// The parsed description.
+    pub config: OrchardConfig,
+    /// Local plane centred on home (home is `Xy { x: 0, y: 0 }`).
+    pub frame: LocalFrame,
+    /// Every row of every block, in flight order.
+    pub rows: Vec<Row>,
+}
+
+impl Orchard {
+    /// Builds the rows; `base_dir` is where relative `rows_geojson` paths are read from.
+    ///
+    /// # Errors
+    /// [`Error::InvalidConfig`] on degenerate geometry or duplicate row ids,
+    /// [`Error::Parse`] on a bad rows GeoJSON, [`Error::Io`] when it cannot be read.
+    pub fn new(config: OrchardConfig, base_dir: &Path) -> Result<Self, Error> {
+        config.validate()?;
+        let frame = LocalFrame::new(config.home);
+        let mut rows = Vec::new();
+        for b in &config.blocks {
+            let lines = block_lines(b, &frame, base_dir)?;
+            let section_length_ft = b.tree_spacing_ft * f64::from(b.trees_per_section);
+            for (id, (start, end)) in lines {
+                let len = start.dist(end);
+                if !(len > 1.0) {
+                    return Err(Error::InvalidConfig {
+                        field: format!("block {}: row {id}", b.id),
+                        reason: format!("row is {len:.2} ft long; its two ends must differ"),
+                    });
+                }
+                if rows.iter().any(|r: &Row| r.id == id) {
+                    return Err(Error::InvalidConfig {
+                        field: format!("block {}: row_prefix", b.id),
+                        reason: format!("row id {id} is used twice; row ids must be unique"),
+                    });
+                }
+                let sections = (len / section_length_ft - 1e-9).ceil().max(1.0) as u32;
+                rows.push(Row {
+                    id,
+                    block: b.id.clone(),
+                    start,
+                    end,
+                    section_length_ft,
+                    sections,
+                });
+            }
+        }
+        Ok(Self {
+            config,
+            frame,
+            rows,
+        })
+    }
+
+    /// Index of row `id`.
+    pub fn row_index(&self, id: &str) -> Option<usize> {
+        self.rows.iter().position(|r| r.id == id)
+    }
+}
+
+fn block_lines(
+    b: &BlockConfig,
+    frame: &LocalFrame,
+    base_dir: &Path,
+) -> Result<Vec<(String, (Xy, Xy))>, Error> {
+    if let Some(path) = &b.rows_geojson {
+        let full = base_dir.join(path);
+        let text = std::fs::read_to_string(&full)?;
+        let lines = parse_row_lines(&text, &full.display().to_string())?;
+        let ids = row_ids(&b.row_prefix, lines.len());
+        return Ok(lines
+            .into_iter()
+            .zip(ids)
+            .map(|((id, a, z), auto)| {
+                (
+                    id.unwrap_or(auto),
+                    (frame.to_xy(a), frame.to_xy(z)),
+                )
+            })
+            .collect());
+    }
+    let (Some(s), Some(e), Some(spacing), Some(n)) = (b.row_start, b.row_end, b.row_spacing_ft, b.rows)
+    else {
+        return Err(Error::InvalidConfig {
+            field: format!("block {}", b.id),
+            reason: "needs row_start, row_end, row_spacing_ft and rows".into(),
+        });
+    };
+    let a = frame.to_xy(s);
+    let z = frame.to_xy(e);
+    let len = a.dist(z);
+    if !(len > 1.0) {
+        return Err(Error::InvalidConfig {
+            field: format!("block {}: row_end", b.id),
+            reason: "row_start and row_end are the same point".into(),
+        });
+    }
+    let (ux, uy) = ((z.x - a.x) / len, (z.y - a.y) / len);
+    // Right of the direction of travel in an east-north frame is (uy, -ux).
+    let sign = match b.row_side {
+        RowSide::Right => 1.0,
+        RowSide::Left => -1.0,
+    };
+    let (px, py) = (sign * uy, -sign * ux);
+    Ok(row_ids(&b.row_prefix, n)
+        .into_iter()
+        .enumerate()
+        .map(|(i, id)| {
+            let o = i as f64 * spacing;
+            let d = |p: Xy| Xy {
+                x: p.x + o * px,
+                y: p.y + o * py,
+            };
+            (id, (d(a), d(z)))
+        })
+        .collect())
+}
+
+/// Reads row lines from a GeoJSON FeatureCollection of LineStrings (`[lon, lat]`).
+fn parse_row_lines(text: &str, file: &str) -> Result<Vec<(Option<String>, LatLon, LatLon)>, Error> {
+    let err = |m: String| Error::Parse {
+        file: file.to_string(),
+        message: m,
+    };
+    let v: serde_json::Value = serde_json::from_str(text).map_err(|e| err(e.to_string()))?;
+    let features = v
+        .get("features")
+        .and_then(|f| f.as_array())
+        .ok_or_else(|| err("expected a FeatureCollection with \"features\"".into()))?;
+    let mut out = Vec::new();
+    for (i, f) in features.iter().enumerate() {
+        let geom = f
+            .get("geometry")
+            .ok_or_else(|| err(format!("feature {i}: no geometry")))?;
+        if geom.get("type").and_then(|t| t.as_str()) != Some("LineString") {
+            return Err(err(format!("feature {i}: geometry must be a LineString")));
+        }
+        let coords = geom
+            .get("coordinates")
+            .and_then(|c| c.as_array())
+            .filter(|c| c.len() >= 2)
+            .ok_or_else(|| err(format!("feature {i}: needs at least two coordinates")))?;
+        let pt = |c: &serde_json::Value| -> Result<LatLon, Error> {
+            let lon = c.get(0).and_then(|x| x.as_f64());
+            let lat = c.get(1).and_then(|x| x.as_f64());
+            match (lon, lat) {
+                (Some(lon), Some(lat)) => Ok(LatLon { lat, lon }),
+                _ => Err(err(format!("feature {i}: coordinates must be [lon, lat]"))),
+            }
+        };
+        let a = pt(&coords[0])?;
+        let z = pt(&coords[coords.len() - 1])?;
+        let id = f
+            .get("properties")
+            .and_then(|p| p.get("id"))
+            .and_then(|x| x.as_str())
+            .map(str::to_string);
+        out.push((id, a, z));
+    }
+    if out.is_empty() {
+        return Err(err("no row lines".into()));
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn row_ids_letters_and_numbers() {
+        assert_eq!(row_ids("A", 3), ["A", "B", "C"]);
+        assert_eq!(row_ids("Y", 4), ["Y", "Z", "AA", "AB"]);
+        assert_eq!(row_ids("N", 2), ["N", "O"]);
+        assert_eq!(row_ids("east-", 2), ["east-1", "east-2"]);
+        assert_eq!(letters(26 + 26 * 26), "AAA");
+    }
+
+    #[test]
+    fn section_emitters_round_trip() {
+        assert_eq!(section_emitters("A", 1), ["A1", "A2", "A3"]);
+        assert_eq!(section_emitters("A", 5), ["A13", "A14", "A15"]);
+        for m in 1..40 {
+            let k = section_of_manifold(m);
+            assert!(section_emitters("B", k).contains(&format!("B{m}")));
+        }
+    }
+
+    #[test]
+    fn local_frame_round_trip_and_scale() {
+        let f = LocalFrame::new(LatLon {
+            lat: 42.873,
+            lon: -85.258,
+        });
+        let p = LatLon {
+            lat: 42.8735,
+            lon: -85.2578,
+        };
+        let q = f.to_latlon(f.to_xy(p));
+        assert_relative_eq!(q.lat, p.lat, epsilon = 1e-12);
+        assert_relative_eq!(q.lon, p.lon, epsilon = 1e-12);
+        // One arc minute of latitude is one nautical mile (1852 m) to within 0.2 %.
+        let d = f.to_xy(LatLon {
+            lat: 42.873 + 1.0 / 60.0,
+            lon: -85.258,
+        });
+        assert_relative_eq!(d.y * M_PER_FT, 1852.0, max_relative = 2e-3);
+    }
+
+    #[test]
+    fn ab_line_rows_are_parallel_and_spaced() -> Result<(), Error> {
+        let cfg = OrchardConfig::from_toml(include_str!("../../data/ORCHARD.toml"), "x")?;
+        let o = Orchard::new(cfg, Path::new("."))?;
+        assert_eq!(o.rows.len(), 8);
+        assert_eq!(o.rows[7].id, "H");
+        for w in o.rows.windows(2) {
+            assert_relative_eq!(w[0].start.dist(w[1].start), 12.0, epsilon = 1e-6);
+            assert_relative_eq!(w[0].length_ft(), w[1].length_ft(), epsilon = 1e-6);
+        }
+        // Row A runs east; "right" is south, so row B is south of row A.
+        assert!(o.rows[1].start.y < o.rows[0].start.y);
+        let r = &o.rows[0];
+        assert_eq!(r.sections, (r.length_ft() / 27.0).ceil() as u32);
+        let (a, b) = r.section_span(1).ok_or(Error::Plot("span".into()))?;
+        assert_relative_eq!(a.dist(b), 27.0, epsilon = 1e-6);
+        assert!(r.section_span(r.sections + 1).is_none());
+        Ok(())
+    }
+}
