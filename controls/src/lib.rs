@@ -2,7 +2,38 @@
 //! and the inverted-pendulum and mini-Segway dual-loop experiments of chapters 3-4.
 //!
 //! # Brief overview
-//! (filled in as the modules land)
+//! - [`lti`]: [`lti::StateSpace`] (SISO and MIMO, with a [`lti::Timebase`]) and
+//!   [`lti::TransferFunction`], conversions, poles; [`parse::parse_tf`] reads
+//!   rational expressions in `s`.
+//! - [`hold`]: the four holds of Table 2.1 ([`hold::Hold`]) and the two amplitude
+//!   conventions ([`hold::Amplitude`]).
+//! - [`discretize`]: the exact DT system of a hold-driven plant
+//!   ([`discretize::shi_c2d`], one augmented matrix exponential, no inverses), the
+//!   DE systems and the study's closed forms.
+//! - [`zeros`]: transmission zeros and the minimum-phase test.
+//! - [`region`]: feasible p-delta regions on a grid (rayon), boundaries bisected.
+//! - [`prbs`], [`sysid`]: maximal-length PRBS, exact sampled simulation, q-Markov
+//!   COVER and ERA identification.
+//! - [`hil`]: the RC-filter robustness study (Table 2.3, Fig. 2.10).
+//! - [`plot`]: the chapter's figures (PNG/SVG).
+//!
+//! ```
+//! use orchard_controls::{discretize::shi_c2d, hold::{Amplitude, Hold}, parse::parse_tf, zeros};
+//! // Example 1 of the study: a stable non-minimum-phase plant.
+//! let g = parse_tf("(s-5)*(s^2+1)/((s+2)*(s+1)*(s^2+2*s+5))")?.to_ss()?;
+//! // With a ZOH at 0.5 s the sampled system is non-minimum phase ...
+//! let zoh = shi_c2d(&g, Hold::Zoshi, 0.5, 1.0, Amplitude::UnitHeight)?;
+//! assert!(!zeros::is_minimum_phase(&zoh)?);
+//! // ... but with a forward-triangle hold at 80 % duty it is minimum phase.
+//! let ft = shi_c2d(&g, Hold::Ftshi, 0.5, 0.8, Amplitude::UnitHeight)?;
+//! assert!(zeros::is_minimum_phase(&ft)?);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+/// Re-export: the matrix type of every public signature.
+pub use nalgebra;
+/// Re-export: the complex type of poles and zeros.
+pub use num_complex;
 
 pub mod error;
 pub use error::Error;
