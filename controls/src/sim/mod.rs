@@ -3,9 +3,13 @@
 //! # Brief overview
 //! - [`pendulum`]: the Quanser SIP model (Table 3.1, (3.26)-(3.36)).
 //! - [`sip`]: the SIP dual-loop design and the 300 s protocol (section 3.4).
+//! - [`segway`]: the mini-Segway model (Table 4.1, (4.25)-(4.32)).
+//! - [`segway_experiment`]: its dual-loop design, protocol and G_Rc/G_Rd sweeps.
 //! - [`sensors`]: encoders, filtered velocities, MPU-6050, complementary filter.
 
 pub mod pendulum;
+pub mod segway;
+pub mod segway_experiment;
 pub mod sensors;
 pub mod sip;
 
@@ -22,6 +26,8 @@ pub struct Segment {
     pub u_abs_avg_v: f64,
     /// Mean absolute outer (SHI) voltage [V].
     pub w_abs_avg_v: f64,
+    /// Mean absolute pendulum / body pitch angle [deg].
+    pub angle_abs_avg_deg: f64,
 }
 
 /// Decimated time series of a run (SI units).
@@ -39,7 +45,7 @@ pub struct Trace {
     pub w_v: Vec<f64>,
 }
 
-fn mean_abs(v: &[f64]) -> f64 {
+pub(crate) fn mean_abs(v: &[f64]) -> f64 {
     if v.is_empty() {
         0.0
     } else {
@@ -61,5 +67,6 @@ pub(crate) fn segment_stats(
         x_abs_avg_mm: 1e3 * mean_abs(x_m),
         u_abs_avg_v: mean_abs(u_v),
         w_abs_avg_v: mean_abs(w_v),
+        angle_abs_avg_deg: 0.0,
     }
 }

@@ -131,9 +131,11 @@ impl Mpu6050 {
         let an = Normal::new(0.0, self.accel_noise_m_s2.max(0.0)).ok();
         let mut noise = |d: &Option<Normal<f64>>| d.map_or(0.0, |d| d.sample(rng));
         let (s, c) = theta.sin_cos();
-        // Specific force in the body frame: gravity reaction plus the cart acceleration.
-        let ax = g_m_s2 * s + accel_x_m_s2 * c;
-        let az = g_m_s2 * c - accel_x_m_s2 * s;
+        // Specific force (acceleration minus gravity) in the body frame, the x axis
+        // mounted so that atan2(ax, az) reads +theta at rest: a forward acceleration
+        // reads as a backward tilt.
+        let ax = g_m_s2 * s - accel_x_m_s2 * c;
+        let az = g_m_s2 * c + accel_x_m_s2 * s;
         ImuReading {
             gyro_rad_s: quantise(
                 theta_dot + self.gyro_bias_rad_s + noise(&gn),

@@ -262,6 +262,7 @@ pub fn simulate(cfg: &SipConfig) -> Result<SipRun, Error> {
     let mut x_series = Vec::with_capacity(ticks_per_segment);
     let mut u_series = Vec::with_capacity(ticks_per_segment);
     let mut w_series = Vec::with_capacity(ticks_per_segment);
+    let mut a_series = Vec::with_capacity(ticks_per_segment);
     let mut segments = Vec::new();
     let mut upright = true;
     let mut wk = 0.0;
@@ -269,6 +270,7 @@ pub fn simulate(cfg: &SipConfig) -> Result<SipRun, Error> {
         x_series.clear();
         u_series.clear();
         w_series.clear();
+        a_series.clear();
         let active = if seg == 0 {
             None
         } else {
@@ -301,6 +303,7 @@ pub fn simulate(cfg: &SipConfig) -> Result<SipRun, Error> {
             x_series.push(plant.s[0]);
             u_series.push(u);
             w_series.push(w);
+            a_series.push(plant.s[1]);
             if cfg.trace_decimation > 0 && i % cfg.trace_decimation == 0 {
                 trace.t_s.push(t);
                 trace.x_m.push(plant.s[0]);
@@ -317,7 +320,9 @@ pub fn simulate(cfg: &SipConfig) -> Result<SipRun, Error> {
                 Some(cfg.duties[seg - 1]),
             )
         };
-        segments.push(segment_stats(label, duty, &x_series, &u_series, &w_series));
+        let mut segment = segment_stats(label, duty, &x_series, &u_series, &w_series);
+        segment.angle_abs_avg_deg = crate::sim::mean_abs(&a_series).to_degrees();
+        segments.push(segment);
     }
     let base = segments[0].x_abs_avg_mm;
     let best = segments[1..]
