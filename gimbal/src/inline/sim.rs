@@ -343,8 +343,8 @@ pub fn simulate(
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ inst.seed.rotate_left(17) ^ 0x5EED);
     let emitters = f64::from(MANIFOLDS_PER_SECTION * EMITTERS_PER_MANIFOLD);
     let n01 = Normal::new(0.0, 1.0).ok();
-    let mut gauss = |rng: &mut ChaCha8Rng| n01.map_or(0.0, |n| n.sample(rng));
-    let mut drift = |rng: &mut ChaCha8Rng| cfg.drift * (rng.random::<f64>() * 2.0 - 1.0);
+    let gauss = |rng: &mut ChaCha8Rng| n01.map_or(0.0, |n| n.sample(rng));
+    let drift = |rng: &mut ChaCha8Rng| cfg.drift * (rng.random::<f64>() * 2.0 - 1.0);
     // Healthy run: fresh sensors.
     let healthy_runs: Vec<Vec<SectionRun>> = inst
         .volume
