@@ -152,6 +152,10 @@ pub struct SegwayConfig {
     pub seed: u64,
     /// Keep every n-th inner tick in the trace (0: none). Default 2.
     pub trace_decimation: usize,
+    /// Height convention of the applied SHI waveform (see
+    /// [`crate::sim::sip::SipConfig::applied_amplitude`]). Default [`Amplitude::UnitArea`].
+    #[serde(skip)]
+    pub applied_amplitude: Amplitude,
 }
 
 impl Default for SegwayConfig {
@@ -175,6 +179,7 @@ impl Default for SegwayConfig {
             theta0_rad: 2f64.to_radians(),
             seed: 6,
             trace_decimation: 2,
+            applied_amplitude: Amplitude::UnitArea,
         }
     }
 }
@@ -381,7 +386,7 @@ pub fn simulate(cfg: &SegwayConfig) -> Result<SegwayRun, Error> {
     let d = design(&cfg.params, cfg.model, cfg.g_rc)?;
     let shape = cfg
         .hold
-        .shape(cfg.period_s, cfg.duty, Amplitude::UnitHeight)?;
+        .shape(cfg.period_s, cfg.duty, cfg.applied_amplitude)?;
     let outers = cfg
         .g_rd
         .iter()
@@ -489,7 +494,7 @@ pub fn tune(
                 None => lp.run(ticks, None, format!("G_Rc={gc}"), None, &mut trace),
                 Some(g) => {
                     let kd = gain_rows(&outer_design(&d, c.hold, c.period_s, c.duty, g)?.gain);
-                    let shape = c.hold.shape(c.period_s, c.duty, Amplitude::UnitHeight)?;
+                    let shape = c.hold.shape(c.period_s, c.duty, c.applied_amplitude)?;
                     lp.run(
                         ticks,
                         Some(&(kd, shape)),
@@ -538,6 +543,9 @@ mod tests {
         let w: Vec<f64> = run.segments[1..].iter().map(|s| s.w_abs_avg_v).collect();
         assert!(w.windows(2).all(|p| p[1] < p[0]), "{w:?}");
         assert_eq!(run.segments[0].w_abs_avg_v, 0.0);
+        // ... and |x|avg is smallest at the smallest G_Rd, below the inner loop's.
+        assert!(run.best_reduction_pct > 15.0, "{:?}", run.segments);
+        assert!(run.segments[1].x_abs_avg_mm < run.segments[5].x_abs_avg_mm);
         Ok(())
     }
 

@@ -135,6 +135,13 @@ pub struct SipConfig {
     pub outer_r: f64,
     /// Keep every n-th inner tick in the returned trace (0: no trace). Default 10.
     pub trace_decimation: usize,
+    /// Height convention of the SHI waveform actually applied. `K_d` is always designed
+    /// on the unit-height DT model (2.12)-(2.13), which is what reproduces the printed
+    /// `K_d`. Default [`Amplitude::UnitArea`]: the waveform of Table 2.1 (`1/p` for
+    /// SPSHI, `2/p` for FTSHI), which reproduces Table 3.2's trends (REPRODUCTION.md);
+    /// [`Amplitude::UnitHeight`] applies the waveform the design assumes.
+    #[serde(skip)]
+    pub applied_amplitude: Amplitude,
 }
 
 impl Default for SipConfig {
@@ -159,6 +166,7 @@ impl Default for SipConfig {
             outer_q_diag: OUTER_Q_DIAG,
             outer_r: OUTER_R,
             trace_decimation: 10,
+            applied_amplitude: Amplitude::UnitArea,
         }
     }
 }
@@ -243,7 +251,7 @@ pub fn simulate(cfg: &SipConfig) -> Result<SipRun, Error> {
             cfg.outer_q_diag,
             cfg.outer_r,
         )?;
-        let shape = cfg.hold.shape(cfg.period_s, duty, Amplitude::UnitHeight)?;
+        let shape = cfg.hold.shape(cfg.period_s, duty, cfg.applied_amplitude)?;
         outer.push((std::array::from_fn(|i| kd.gain[(0, i)]), shape));
     }
     let ts = 1.0 / cfg.inner_rate_hz;
@@ -505,9 +513,20 @@ mod tests {
 
     #[test]
     fn outer_loop_reduces_cart_oscillation() -> Result<(), Error> {
+        // Table 2.1 heights: SPSHI at delta = 0.3 s beats the inner loop at small p and
+        // is worst at p = 1 (Table 3.2: 5.1 mm at p = 0.2 .. 22.2 mm at p = 1).
         let run = simulate(&SipConfig::default())?;
         assert!(run.stayed_upright);
-        assert!(run.best_reduction_pct > 10.0, "{:?}", run.segments);
+        assert!(run.best_reduction_pct > 30.0, "{:?}", run.segments);
+        let x: Vec<f64> = run.segments.iter().map(|s| s.x_abs_avg_mm).collect();
+        assert!(x[5] > x[0] && x[1] < x[0] && x[2] < x[0], "{x:?}");
+        // The consistent (unit-height) waveform helps less.
+        let consistent = simulate(&SipConfig {
+            applied_amplitude: Amplitude::UnitHeight,
+            ..SipConfig::default()
+        })?;
+        assert!(consistent.best_reduction_pct > 10.0);
+        assert!(consistent.best_reduction_pct < run.best_reduction_pct);
         Ok(())
     }
 }
