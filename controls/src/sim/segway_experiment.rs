@@ -582,4 +582,30 @@ mod tests {
         ));
         Ok(())
     }
+
+    #[test]
+    fn fig_4_17_smallest_periods_order() -> Result<(), Error> {
+        use crate::region::{Grid, RegionConfig, feasible_region};
+        // Thesis: 0.1136, 0.1162, 0.1184 s for G_Rc = 0.8, 0.9, 1.0; here 3.7 % lower
+        // (0.1094, 0.1118, 0.1141), same order and spacing (REPRODUCTION.md).
+        let mut prev = 0.0;
+        for (g, expect) in [(0.8, 0.1094), (0.9, 0.1118), (1.0, 0.1141)] {
+            let d = design(&SegwayParams::default(), SegwayModel::Printed, g)?;
+            let cfg = RegionConfig::new(
+                Hold::Spshi,
+                Grid::new(0.01, 1.0, 100),
+                Grid::new(0.01, 1.0, 100),
+            );
+            let r = feasible_region(&cart_path(&d)?, &cfg)?;
+            let min = r
+                .smallest_period_by_duty
+                .iter()
+                .flatten()
+                .fold(f64::MAX, |a, b| a.min(*b));
+            assert_abs_diff_eq!(min, expect, epsilon = 1e-3);
+            assert!(min > prev);
+            prev = min;
+        }
+        Ok(())
+    }
 }

@@ -16,6 +16,7 @@ use crate::discretize::shi_c2d;
 use crate::hold::{Amplitude, Hold, HoldShape};
 use crate::lqr::{LqrSolution, dlqr, lqr};
 use crate::lti::StateSpace;
+use crate::region::{Grid, Region, RegionConfig, feasible_region};
 use crate::sim::pendulum::{FrictionModel, InputModel, SipParams};
 use crate::sim::sensors::{FilteredDerivative, hold_tick_average, quantise, saturate};
 use crate::sim::{Segment, Trace, segment_stats};
@@ -403,6 +404,91 @@ fn add(s: &[f64; 4], d: &[f64; 4], h: f64) -> [f64; 4] {
     std::array::from_fn(|i| s[i] + h * d[i])
 }
 
+/// The p-delta feasible region of the stabilised SIP for both outputs (Fig. 3.6).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SipRegion {
+    /// Region of the cart-displacement path.
+    pub cart: Region,
+    /// Region of the pendulum-angle path.
+    pub angle: Region,
+    /// Both paths minimum phase: the grid and its refined boundaries (see [`region`]).
+    pub both: Region,
+}
+
+/// Feasible regions of [`SipDesign::closed_loop`] for one hold, per output and for both
+/// (Fig. 3.6: "the SHI parameter selection should be based on both transfer functions").
+///
+/// The combined `smallest_period_by_duty` is the lowest point of the intersection of
+/// the two outputs' refined period intervals; the combined `largest_duty_by_period` is
+/// the smaller of the two outputs' values (exact when, at a given period, each output's
+/// feasible duties form an interval reaching down to the grid's lowest duty, as here).
+///
+/// # Errors
+/// From [`feasible_region`].
+pub fn region(
+    design: &SipDesign,
+    hold: Hold,
+    duty: Grid,
+    period_s: Grid,
+) -> Result<SipRegion, Error> {
+    let cfg = RegionConfig::new(hold, duty, period_s);
+    let cart = feasible_region(&design.closed_loop.select_output(0)?, &cfg)?;
+    let angle = feasible_region(&design.closed_loop.select_output(1)?, &cfg)?;
+    let both = intersect_regions(&cart, &angle);
+    Ok(SipRegion { cart, angle, both })
+}
+
+/// The intersection of two regions on the same grid (see [`region`] for the boundaries).
+pub fn intersect_regions(a: &Region, b: &Region) -> Region {
+    let feasible = a
+        .feasible
+        .iter()
+        .zip(&b.feasible)
+        .map(|(ra, rb)| ra.iter().zip(rb).map(|(x, y)| *x && *y).collect())
+        .collect();
+    let intervals: Vec<Vec<[f64; 2]>> = a
+        .period_intervals_by_duty
+        .iter()
+        .zip(&b.period_intervals_by_duty)
+        .map(|(ia, ib)| {
+            let mut out = Vec::new();
+            for x in ia {
+                for y in ib {
+                    let lo = x[0].max(y[0]);
+                    let hi = x[1].min(y[1]);
+                    if lo <= hi {
+                        out.push([lo, hi]);
+                    }
+                }
+            }
+            out.sort_by(|p, q| p[0].total_cmp(&q[0]));
+            out
+        })
+        .collect();
+    let smallest = intervals
+        .iter()
+        .map(|iv| iv.first().map(|i| i[0]))
+        .collect();
+    let largest = a
+        .largest_duty_by_period
+        .iter()
+        .zip(&b.largest_duty_by_period)
+        .map(|(x, y)| match (x, y) {
+            (Some(x), Some(y)) => Some(x.min(*y)),
+            _ => None,
+        })
+        .collect();
+    Region {
+        hold: a.hold,
+        duty: a.duty.clone(),
+        period: a.period.clone(),
+        feasible,
+        smallest_period_by_duty: smallest,
+        largest_duty_by_period: largest,
+        period_intervals_by_duty: intervals,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -527,6 +613,35 @@ mod tests {
         })?;
         assert!(consistent.best_reduction_pct > 10.0);
         assert!(consistent.best_reduction_pct < run.best_reduction_pct);
+        Ok(())
+    }
+
+    #[test]
+    fn fig_3_6_boundaries() -> Result<(), Error> {
+        let d = design(&SipParams::default(), INNER_Q_DIAG, INNER_R)?;
+        let duty = Grid::new(0.01, 1.0, 100);
+        let period = Grid::new(0.01, 1.0, 100);
+        let sp = region(&d, Hold::Spshi, duty, period)?;
+        let ft = region(&d, Hold::Ftshi, duty, period)?;
+        // Section 3.3.2: SPSHI largest duty 0.656 / 0.798 at 0.3 / 0.4 s; FTSHI 0.886 / 1.0.
+        let at = |r: &Region, t: f64| {
+            let j = r
+                .period
+                .iter()
+                .position(|p| (p - t).abs() < 1e-9)
+                .unwrap_or(0);
+            r.largest_duty_by_period[j].unwrap_or(f64::NAN)
+        };
+        assert_abs_diff_eq!(at(&sp.both, 0.3), 0.656, epsilon = 6e-3);
+        assert_abs_diff_eq!(at(&sp.both, 0.4), 0.798, epsilon = 6e-3);
+        assert_abs_diff_eq!(at(&ft.both, 0.3), 0.886, epsilon = 6e-3);
+        assert_abs_diff_eq!(at(&ft.both, 0.4), 1.0, epsilon = 1e-9);
+        // Smallest feasible period with extremely small duty: 0.173 s (cart path).
+        assert_abs_diff_eq!(
+            sp.cart.smallest_period_by_duty[0].unwrap_or(0.0),
+            0.173,
+            epsilon = 2e-3
+        );
         Ok(())
     }
 }
