@@ -1,1 +1,306 @@
-//! (module under construction)
+//! The fault report files of FORMATS.md section 2: `report.json`, `report.csv`,
+//! the row panoramas as PNG, and one self-contained `report.html` a grower
+//! opens offline.
+//!
+//! Every file is written atomically (a temporary file in the same folder, then
+//! a rename), so a reader never sees a half-written report.
+//!
+//! # Example
+//! ```
+//! use orchard_datasets::formats::{Report, SprayPolarity};
+//! use orchard_pipeline::report::report_csv;
+//! let report = Report { tool: "orchard 0.1.0".into(), manifest: "flight.toml".into(),
+//!     spray_polarity: SprayPolarity::Cooling, rows: vec![] };
+//! assert_eq!(report_csv(&report)?, "row,emitter,position_ft,status,zone,score\n");
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+mod html;
+mod png;
+
+use std::path::{Path, PathBuf};
+
+use ndarray::Array2;
+use orchard_datasets::formats::{PanoramaRef, Report};
+
+use crate::Error;
+
+pub use html::report_html;
+pub use png::{difference_rgba, grey_rgba, png_bytes};
+
+/// The rectangle of one emitter zone on the inspection panorama, pixels, for
+/// drawing; `emitter` indexes the row's `emitters`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ZoneMark {
+    /// Index into the report row's `emitters`.
+    pub emitter: usize,
+    /// Left column.
+    pub x0: f64,
+    /// Right column.
+    pub x1: f64,
+    /// Top row.
+    pub y0: f64,
+    /// Bottom row.
+    pub y1: f64,
+}
+
+/// The images of one processed row, all in the inspection panorama's frame.
+#[derive(Debug, Clone)]
+pub struct RowImages {
+    /// Inspection panorama, gain-compensated float grey levels, NaN uncovered.
+    pub inspection: Array2<f32>,
+    /// Baseline panorama registered into the inspection frame.
+    pub baseline: Array2<f32>,
+    /// Clear-run panorama registered into the inspection frame, when given.
+    pub clear: Option<Array2<f32>>,
+    /// Loss of spray effect against the baseline as a fraction of the local spray
+    /// contrast: 0 = as the baseline, +1 = no spray at all, negative = more
+    /// water than the baseline (a gusher). NaN where unknown.
+    pub difference: Option<Array2<f32>>,
+    /// Zone rectangles of the faulty emitters (and of any others worth drawing).
+    pub marks: Vec<ZoneMark>,
+}
+
+/// The folder name of a row's images inside the report folder: the row id
+/// with anything but ASCII letters, digits, `-` and `_` replaced by `_`.
+pub fn row_dir_name(row_id: &str) -> String {
+    let s: String = row_id
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.is_empty() { "_".into() } else { s }
+}
+
+/// The [`PanoramaRef`] of a row whose images [`write_report`] writes.
+pub fn panorama_ref(row_id: &str, images: &RowImages, ft_per_px: f64, x0_px: f64) -> PanoramaRef {
+    let d = row_dir_name(row_id);
+    PanoramaRef {
+        inspection: format!("{d}/inspection.png"),
+        baseline: format!("{d}/baseline.png"),
+        clear: images.clear.as_ref().map(|_| format!("{d}/clear.png")),
+        difference: images
+            .difference
+            .as_ref()
+            .map(|_| format!("{d}/difference.png")),
+        ft_per_px,
+        x0_px,
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
+///
+/// # Errors
+/// [`Error::File`] naming the file when creating the folder, writing or renaming fails.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let file_err = |p: &Path| {
+        let p = p.to_path_buf();
+        move |source| Error::File { path: p, source }
+    };
+    std::fs::create_dir_all(dir).map_err(file_err(dir))?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    std::fs::write(&tmp, bytes).map_err(file_err(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(|source| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::File {
+            path: path.to_path_buf(),
+            source,
+        }
+    })
+}
+
+/// `report.csv`: a header and one line per emitter, `row,emitter,position_ft,status,zone,score`
+/// (`zone` empty when ok).
+///
+/// # Errors
+/// [`Error::Report`] if the CSV writer fails (it does not for in-memory output).
+pub fn report_csv(report: &Report) -> Result<String, Error> {
+    let err = |e: &dyn std::fmt::Display| Error::Report {
+        path: PathBuf::from("report.csv"),
+        message: e.to_string(),
+    };
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(["row", "emitter", "position_ft", "status", "zone", "score"])
+        .map_err(|e| err(&e))?;
+    for row in &report.rows {
+        for e in &row.emitters {
+            w.write_record([
+                row.id.as_str(),
+                e.id.as_str(),
+                &format!("{}", e.position_ft),
+                e.status.as_str(),
+                e.zone.map_or("", |z| z.as_str()),
+                &format!("{:.3}", e.score),
+            ])
+            .map_err(|e| err(&e))?;
+        }
+    }
+    let bytes = w.into_inner().map_err(|e| err(&e))?;
+    String::from_utf8(bytes).map_err(|e| err(&e))
+}
+
+/// Writes the whole report into `dir`: `report.json`, `report.csv`, the row PNGs
+/// (`<row>/inspection.png`, `baseline.png`, `clear.png`, `difference.png`) and
+/// `report.html`. `images[i]` belongs to `report.rows[i]` (`None` for a failed row).
+///
+/// # Errors
+/// [`Error::File`] / [`Error::Image`] / [`Error::Report`] naming the file that failed.
+pub fn write_report(dir: &Path, report: &Report, images: &[Option<RowImages>]) -> Result<(), Error> {
+    for (row, img) in report.rows.iter().zip(images) {
+        let (Some(img), Some(pano)) = (img, &row.panorama) else {
+            continue;
+        };
+        let write_png = |rel: &str, rgba: (u32, u32, Vec<u8>)| -> Result<(), Error> {
+            let path = dir.join(rel);
+            let bytes = png_bytes(rgba.0, rgba.1, &rgba.2).map_err(|message| Error::Image {
+                path: path.clone(),
+                message,
+            })?;
+            write_atomic(&path, &bytes)
+        };
+        write_png(&pano.inspection, grey_rgba(&img.inspection))?;
+        write_png(&pano.baseline, grey_rgba(&img.baseline))?;
+        if let (Some(rel), Some(c)) = (&pano.clear, &img.clear) {
+            write_png(rel, grey_rgba(c))?;
+        }
+        if let (Some(rel), Some(d)) = (&pano.difference, &img.difference) {
+            write_png(rel, difference_rgba(d))?;
+        }
+    }
+    let json = serde_json::to_string_pretty(report).map_err(|e| Error::Report {
+        path: dir.join("report.json"),
+        message: e.to_string(),
+    })?;
+    write_atomic(&dir.join("report.json"), format!("{json}\n").as_bytes())?;
+    write_atomic(&dir.join("report.csv"), report_csv(report)?.as_bytes())?;
+    let html = report_html(report, images)?;
+    write_atomic(&dir.join("report.html"), html.as_bytes())?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use orchard_datasets::formats::{EmitterReport, ReportRow, SprayPolarity, Status, Zone};
+
+    pub(crate) fn sample_report() -> (Report, Vec<Option<RowImages>>) {
+        let (w, h) = (120usize, 40usize);
+        let inspection = Array2::from_shape_fn((h, w), |(y, x)| {
+            if x < 3 {
+                f32::NAN
+            } else {
+                (x as f32 * 0.1).sin() + y as f32 * 0.01
+            }
+        });
+        let images = RowImages {
+            baseline: inspection.mapv(|v| v * 2.0 + 1.0),
+            difference: Some(inspection.mapv(|v| v * 0.5)),
+            clear: None,
+            inspection,
+            marks: vec![ZoneMark {
+                emitter: 1,
+                x0: 50.0,
+                x1: 70.0,
+                y0: 5.0,
+                y1: 20.0,
+            }],
+        };
+        let row = ReportRow {
+            id: "A 1".into(),
+            panorama: Some(panorama_ref("A 1", &images, 0.1, 10.0)),
+            emitters: vec![
+                EmitterReport {
+                    id: "A1".into(),
+                    position_ft: 3.0,
+                    status: Status::Ok,
+                    zone: None,
+                    score: 0.04,
+                    panorama_px: Some([40.0, 20.0]),
+                },
+                EmitterReport {
+                    id: "A2".into(),
+                    position_ft: 5.0,
+                    status: Status::Plug,
+                    zone: Some(Zone::Upper),
+                    score: 0.91,
+                    panorama_px: Some([60.0, 12.0]),
+                },
+            ],
+            warnings: vec!["a <warning> & more".into()],
+        };
+        let failed = ReportRow {
+            id: "B".into(),
+            panorama: None,
+            emitters: vec![],
+            warnings: vec!["B-baseline.mp4: no such file".into()],
+        };
+        let report = Report {
+            tool: "orchard 0.1.0".into(),
+            manifest: "flight.toml".into(),
+            spray_polarity: SprayPolarity::Cooling,
+            rows: vec![row, failed],
+        };
+        (report, vec![Some(images), None])
+    }
+
+    #[test]
+    fn csv_has_one_line_per_emitter() -> Result<(), Error> {
+        let (report, _) = sample_report();
+        let csv = report_csv(&report)?;
+        assert_eq!(
+            csv,
+            "row,emitter,position_ft,status,zone,score\nA 1,A1,3,ok,,0.040\nA 1,A2,5,plug,upper,0.910\n"
+        );
+        Ok(())
+    }
+
+    #[test]
+    fn writes_every_file_and_json_round_trips() -> Result<(), Box<dyn std::error::Error>> {
+        let dir = tempfile::tempdir()?;
+        let (report, images) = sample_report();
+        write_report(dir.path(), &report, &images)?;
+        for f in [
+            "report.json",
+            "report.csv",
+            "report.html",
+            "A_1/inspection.png",
+            "A_1/baseline.png",
+            "A_1/difference.png",
+        ] {
+            assert!(dir.path().join(f).is_file(), "{f} missing");
+        }
+        let back = Report::load(&dir.path().join("report.json"))?;
+        assert_eq!(back, report);
+        let png = image::open(dir.path().join("A_1/inspection.png"))?.to_rgba8();
+        assert_eq!(png.dimensions(), (120, 40));
+        assert_eq!(png.get_pixel(0, 0).0[3], 0, "NaN is transparent");
+        assert_eq!(png.get_pixel(50, 10).0[3], 255);
+        // No temporary files are left behind.
+        let leftovers = std::fs::read_dir(dir.path())?
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
+            .count();
+        assert_eq!(leftovers, 0);
+        Ok(())
+    }
+
+    #[test]
+    fn row_dir_names_are_safe() {
+        assert_eq!(row_dir_name("A"), "A");
+        assert_eq!(row_dir_name("../x y"), "___x_y");
+        assert_eq!(row_dir_name(""), "_");
+    }
+}
