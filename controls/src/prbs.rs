@@ -168,6 +168,9 @@ pub fn shaped_waveform(
     Ok(pts)
 }
 
+/// States at the sampling instants and the `(t, y)` output trace of [`simulate_fine`].
+pub type FineSimulation = (Vec<DVector<f64>>, Vec<(f64, f64)>);
+
 /// Fine-step simulation of the *continuous* plant driven by the actual hold
 /// waveform (classic RK4, `substeps` steps on the on-phase and on the off-phase
 /// of every period, so the switching instants are step boundaries). Independent of
@@ -187,7 +190,7 @@ pub fn simulate_fine(
     amplitude: Amplitude,
     u: &[f64],
     substeps: usize,
-) -> Result<(Vec<DVector<f64>>, Vec<(f64, f64)>), Error> {
+) -> Result<FineSimulation, Error> {
     if sys.timebase != Timebase::Continuous {
         return Err(Error::WrongTimebase {
             what: "simulate_fine needs a continuous plant".into(),

@@ -208,6 +208,17 @@ impl Oracle {
         }
     }
 
+    /// Feasibility on a grid, `[duty index][period index]`, columns in parallel (rayon).
+    pub fn grid(&self, hold: Hold, duties: &[f64], periods_s: &[f64]) -> Vec<Vec<bool>> {
+        let columns: Vec<Vec<bool>> = periods_s
+            .par_iter()
+            .map(|&d| self.column(hold, duties, d))
+            .collect();
+        (0..duties.len())
+            .map(|i| columns.iter().map(|col| col[i]).collect())
+            .collect()
+    }
+
     /// A whole grid column (fixed period, every duty).
     fn column(&self, hold: Hold, duties: &[f64], period_s: f64) -> Vec<bool> {
         match self {
@@ -468,13 +479,7 @@ pub fn feasible_region(sys: &StateSpace, cfg: &RegionConfig) -> Result<Region, E
     let hold = cfg.hold;
     let duty = cfg.duty.values();
     let period = cfg.period_s.values();
-    let columns: Vec<Vec<bool>> = period
-        .par_iter()
-        .map(|&d| oracle.column(hold, &duty, d))
-        .collect();
-    let feasible: Vec<Vec<bool>> = (0..duty.len())
-        .map(|i| columns.iter().map(|col| col[i]).collect())
-        .collect();
+    let feasible = oracle.grid(hold, &duty, &period);
     let tol = cfg.boundary_tol;
 
     let period_intervals_by_duty: Vec<Vec<[f64; 2]>> = duty

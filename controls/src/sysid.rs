@@ -204,7 +204,7 @@ pub fn qmarkov_cover(
     let mut idx: Vec<usize> = (0..q).collect();
     idx.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
     let top = eig.eigenvalues[idx[0]];
-    if !(top > 0.0) || eig.eigenvalues[idx[order - 1]] <= SVD_EPS * top {
+    if top.is_nan() || top <= 0.0 || eig.eigenvalues[idx[order - 1]] <= SVD_EPS * top {
         return Err(Error::Numerical {
             what: format!("the data support fewer than {order} states (covariance rank too low)"),
         });
