@@ -51,6 +51,28 @@ pub enum Error {
     },
 
     // ---- rendering ----
+    /// `--scenario` names no built-in scenario.
+    #[error("unknown scenario {name:?}; known scenarios: {known}")]
+    UnknownScenario {
+        /// The name given.
+        name: String,
+        /// The known names, comma-separated.
+        known: String,
+    },
+    /// A render option makes no sense (the message names it and its value).
+    #[error("{message}")]
+    InvalidOption {
+        /// What is wrong.
+        message: String,
+    },
+    /// Encoding or decoding a video failed.
+    #[error("video {}: {message}", path.display())]
+    Video {
+        /// The video file.
+        path: PathBuf,
+        /// FFmpeg's message.
+        message: String,
+    },
     /// Reading or writing a file failed.
     #[error(transparent)]
     Io(#[from] std::io::Error),

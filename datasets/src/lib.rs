@@ -1,6 +1,17 @@
 //! Seeded synthetic drone thermal flights over apple rows, each with its ground
 //! truth, and the interchange formats (`../shared/reference/FORMATS.md`).
+//!
+//! # Brief overview
+//! - [`scenario::Scenario`]: the built-in scenarios (the study's two experiments and variations).
+//! - [`scene::Scene`]: a seeded row (trees, poles, lines, emitters, faults, weather) and
+//!   [`scene::Scene::temperature_f`], the true temperature of any canopy-plane point in any run.
+//! - [`emitters`]: the physical geometry of the emitter types (product knowledge).
+//! - [`formats`]: the manifest, report and truth files.
 
+pub mod emitters;
 pub mod error;
 pub use error::Error;
 pub mod formats;
+mod noise;
+pub mod scenario;
+pub mod scene;
