@@ -5,9 +5,11 @@
 //! - [`sip`]: the SIP dual-loop design and the 300 s protocol (section 3.4).
 //! - [`segway`]: the mini-Segway model (Table 4.1, (4.25)-(4.32)).
 //! - [`segway_experiment`]: its dual-loop design, protocol and G_Rc/G_Rd sweeps.
+//! - [`plots`]: time series and tuning-trend figures.
 //! - [`sensors`]: encoders, filtered velocities, MPU-6050, complementary filter.
 
 pub mod pendulum;
+pub mod plots;
 pub mod segway;
 pub mod segway_experiment;
 pub mod sensors;
@@ -28,6 +30,9 @@ pub struct Segment {
     pub w_abs_avg_v: f64,
     /// Mean absolute pendulum / body pitch angle [deg].
     pub angle_abs_avg_deg: f64,
+    /// Segway only: the outer weight gain G_Rd of the segment.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gain_rd: Option<f64>,
 }
 
 /// Decimated time series of a run (SI units).
@@ -68,5 +73,6 @@ pub(crate) fn segment_stats(
         u_abs_avg_v: mean_abs(u_v),
         w_abs_avg_v: mean_abs(w_v),
         angle_abs_avg_deg: 0.0,
+        gain_rd: None,
     }
 }

@@ -270,6 +270,7 @@ impl<'a> Loop<'a> {
         outer: Option<&([[f64; 6]; 2], HoldShape)>,
         label: String,
         duty: Option<f64>,
+        gain_rd: Option<f64>,
         trace: &mut Trace,
     ) -> Segment {
         let cfg = self.cfg;
@@ -350,6 +351,7 @@ impl<'a> Loop<'a> {
         }
         let mut seg = segment_stats(label, duty, &xs, &us, &ws);
         seg.angle_abs_avg_deg = crate::sim::mean_abs(&ths).to_degrees();
+        seg.gain_rd = gain_rd;
         if !self.stable {
             seg.x_abs_avg_mm = f64::INFINITY;
         }
@@ -400,7 +402,7 @@ pub fn simulate(cfg: &SegwayConfig) -> Result<SegwayRun, Error> {
     let ticks = (cfg.segment_s * cfg.inner_rate_hz).round() as usize;
     let mut lp = Loop::new(cfg, gain_rows(&d.inner.gain));
     let mut trace = Trace::default();
-    let mut segments = vec![lp.run(ticks, None, "inner-loop".into(), None, &mut trace)];
+    let mut segments = vec![lp.run(ticks, None, "inner-loop".into(), None, None, &mut trace)];
     for (g, outer) in cfg.g_rd.iter().zip(&outers) {
         if !lp.stable {
             break;
@@ -410,6 +412,7 @@ pub fn simulate(cfg: &SegwayConfig) -> Result<SegwayRun, Error> {
             Some(outer),
             format!("G_Rd={g}"),
             Some(cfg.duty),
+            Some(*g),
             &mut trace,
         ));
     }
@@ -491,7 +494,7 @@ pub fn tune(
             let mut lp = Loop::new(&c, gain_rows(&d.inner.gain));
             let mut trace = Trace::default();
             let seg = match gd {
-                None => lp.run(ticks, None, format!("G_Rc={gc}"), None, &mut trace),
+                None => lp.run(ticks, None, format!("G_Rc={gc}"), None, None, &mut trace),
                 Some(g) => {
                     let kd = gain_rows(&outer_design(&d, c.hold, c.period_s, c.duty, g)?.gain);
                     let shape = c.hold.shape(c.period_s, c.duty, c.applied_amplitude)?;
@@ -500,6 +503,7 @@ pub fn tune(
                         Some(&(kd, shape)),
                         format!("G_Rc={gc} G_Rd={g}"),
                         Some(c.duty),
+                        Some(g),
                         &mut trace,
                     )
                 }

@@ -348,6 +348,15 @@ pub fn simulate(cfg: &SipConfig) -> Result<SipRun, Error> {
     })
 }
 
+/// Runs several protocols in parallel (rayon), e.g. the four cases of Table 3.2.
+///
+/// # Errors
+/// The first error of any run.
+pub fn simulate_many(configs: &[SipConfig]) -> Result<Vec<SipRun>, Error> {
+    use rayon::prelude::*;
+    configs.par_iter().map(simulate).collect()
+}
+
 fn dot(a: &[f64; 4], b: &[f64; 4]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
