@@ -1,1 +1,180 @@
-//! End-to-end tests: sip (under construction).
+//! End-to-end tests of `orchard sip ...` and `orchard segway ...` (issue 6): the JSON
+//! contracts of FORMATS.md section 5, the reproduced thesis gains, and clean errors.
+
+use serde_json::Value;
+
+use crate::util::{run, run_ok};
+
+fn json(args: &[&str]) -> Value {
+    serde_json::from_str(&run_ok(args)).expect("stdout is one JSON object")
+}
+
+fn row(v: &Value, r: usize) -> Vec<f64> {
+    v[r].as_array()
+        .expect("a matrix row")
+        .iter()
+        .map(|x| x.as_f64().expect("a number"))
+        .collect()
+}
+
+#[test]
+fn sip_design_reproduces_printed_k_and_kd() {
+    let v = json(&["sip", "design", "--json"]);
+    for key in ["A", "B", "K", "closed_loop_poles"] {
+        assert!(v.get(key).is_some(), "missing {key}");
+    }
+    let k = row(&v["K"], 0);
+    assert_eq!(k.len(), 4);
+    // Printed K = [41.83 -189.84 47.85 -28.09] for the closed loop A + BK: K here is its negative.
+    for (got, printed) in k.iter().zip([41.83, -189.84, 47.85, -28.09]) {
+        assert!((got + printed).abs() < 6e-3, "K {k:?}");
+    }
+    assert_eq!(v["closed_loop_poles"].as_array().map(Vec::len), Some(4));
+    assert!(v["closed_loop_poles"][0][0].as_f64().unwrap_or(0.0) < 0.0);
+    let kd = row(&v["outer"]["Kd"], 0);
+    for (got, printed) in kd.iter().zip([-8.63, 12.80, -11.99, 5.45]) {
+        assert!((got - printed).abs() < 6e-3, "Kd {kd:?}");
+    }
+}
+
+#[test]
+fn segway_design_reproduces_printed_kci() {
+    let v = json(&["segway", "design", "--gain-rc", "1", "--json"]);
+    let k0 = row(&v["K"], 0);
+    let k1 = row(&v["K"], 1);
+    assert_eq!((k0.len(), k1.len()), (6, 6));
+    for (got, printed) in k0.iter().zip([-7.07, -9.49, -14.64, -0.91, 2.24, 0.08]) {
+        assert!((got - printed).abs() < 6e-3, "K {k0:?}");
+    }
+    assert!((k1[4] + 2.24).abs() < 6e-3);
+    assert_eq!(v["closed_loop_poles"].as_array().map(Vec::len), Some(6));
+    // A different G_Rc changes the gain.
+    let v = json(&["segway", "design", "--gain-rc", "0.6", "--json"]);
+    assert!((row(&v["K"], 0)[1] + 9.49).abs() > 0.1);
+}
+
+#[test]
+fn sip_simulate_default_protocol() {
+    let v = json(&["sip", "simulate", "--json"]);
+    let segs = v["segments"].as_array().expect("segments");
+    assert_eq!(segs.len(), 6);
+    assert_eq!(segs[0]["duty"], Value::Null);
+    assert_eq!(segs[1]["duty"].as_f64(), Some(0.2));
+    for s in segs {
+        for key in ["label", "duty", "x_abs_avg_mm", "u_abs_avg_v"] {
+            assert!(s.get(key).is_some(), "segment lacks {key}");
+        }
+    }
+    let best = v["best_reduction_pct"].as_f64().expect("number");
+    let base = segs[0]["x_abs_avg_mm"].as_f64().unwrap_or(0.0);
+    let min = segs[1..]
+        .iter()
+        .filter_map(|s| s["x_abs_avg_mm"].as_f64())
+        .fold(f64::INFINITY, f64::min);
+    assert!((best - 100.0 * (1.0 - min / base)).abs() < 1e-9);
+    assert!(best > 30.0, "best reduction {best}");
+    assert_eq!(v["hold"], "spshi");
+}
+
+#[test]
+fn sip_simulate_ftshi_04_writes_csv_and_plot() -> Result<(), Box<dyn std::error::Error>> {
+    let dir = tempfile::tempdir()?;
+    let csv = dir.path().join("t.csv");
+    let png = dir.path().join("t.png");
+    let v = json(&[
+        "sip",
+        "simulate",
+        "--hold",
+        "ftshi",
+        "--period",
+        "0.4",
+        "--segment",
+        "10",
+        "--json",
+        "--csv",
+        csv.to_str().unwrap_or_default(),
+        "--plot",
+        png.to_str().unwrap_or_default(),
+    ]);
+    assert_eq!(v["hold"], "ftshi");
+    assert_eq!(v["period_s"].as_f64(), Some(0.4));
+    let text = std::fs::read_to_string(&csv)?;
+    assert!(text.starts_with("t_s,x_mm,angle_deg,u_v,w_v"));
+    assert!(text.lines().count() > 100);
+    assert!(std::fs::metadata(&png)?.len() > 10_000);
+    Ok(())
+}
+
+#[test]
+fn sip_region_both_outputs() {
+    let v = json(&[
+        "sip", "region", "--hold", "spshi", "--duty", "0.1:1:10", "--period", "0.1:1:10", "--json",
+    ]);
+    for key in [
+        "hold",
+        "duty",
+        "period",
+        "feasible",
+        "smallest_period_by_duty",
+        "largest_duty_by_period",
+        "cart",
+        "angle",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}");
+    }
+    // Section 3.3.2: largest SPSHI duty 0.656 at 0.3 s, 0.798 at 0.4 s.
+    let largest = v["largest_duty_by_period"].as_array().expect("list");
+    assert!((largest[2].as_f64().unwrap_or(0.0) - 0.656).abs() < 6e-3);
+    assert!((largest[3].as_f64().unwrap_or(0.0) - 0.798).abs() < 6e-3);
+}
+
+#[test]
+fn segway_simulate_default_sweeps_g_rd() {
+    let v = json(&["segway", "simulate", "--segment", "10", "--json"]);
+    let segs = v["segments"].as_array().expect("segments");
+    assert_eq!(segs.len(), 6);
+    let g: Vec<f64> = segs[1..]
+        .iter()
+        .filter_map(|s| s["gain_rd"].as_f64())
+        .collect();
+    assert_eq!(g, vec![0.3, 0.5, 0.7, 0.9, 1.1]);
+    assert!(v["best_reduction_pct"].as_f64().is_some());
+    assert_eq!(v["gain_rc"].as_f64(), Some(0.9));
+}
+
+#[test]
+fn segway_tune_small_sweep() {
+    let v = json(&[
+        "segway",
+        "tune",
+        "--gain-rc",
+        "0.8,1.0",
+        "--gain-rd",
+        "0.3",
+        "--segment",
+        "5",
+        "--json",
+    ]);
+    assert_eq!(v["cells"].as_array().map(Vec::len), Some(4));
+    assert_eq!(v["by_gain_rc"].as_array().map(Vec::len), Some(2));
+}
+
+#[test]
+fn bad_input_is_one_clear_line() {
+    for args in [
+        vec!["sip", "simulate", "--period", "0.3333"],
+        vec!["sip", "simulate", "--mu", "-1"],
+        vec!["sip", "simulate", "--duties", "0.2,1.5"],
+        vec!["sip", "design", "--period", "0"],
+        vec!["sip", "region", "--duty", "0:1"],
+        vec!["segway", "design", "--gain-rc", "-0.5"],
+        vec!["segway", "tune", "--gain-rd", "nan"],
+        vec!["sip", "simulate", "--plot", "/tmp/x.jpg", "--segment", "1"],
+    ] {
+        let out = run(&args);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+        assert!(err.trim().lines().count() <= 2, "{args:?}: {err}");
+    }
+}
