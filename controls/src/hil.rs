@@ -30,6 +30,8 @@ const FARAD_PER_UF: f64 = 1e-6;
 const REAL_ZERO_TOL: f64 = 1e-6;
 /// Periods of the shaped PRBS drawn in the filtered-signal figure.
 const SIGNAL_PLOT_PERIODS: usize = 8;
+/// Leading PRBS samples left out of the filtered-signal figure.
+const SIGNAL_PLOT_SKIP: usize = 6;
 /// RK4 steps per phase in the filtered-signal figure (h < RC for C = 1 uF).
 const SIGNAL_PLOT_SUBSTEPS: usize = 400;
 
@@ -329,7 +331,10 @@ pub fn plot_real_zeros(path: &Path, study: &HilStudy) -> Result<(), Error> {
 pub fn plot_filtered_signals(path: &Path, cfg: &HilConfig) -> Result<(), Error> {
     use crate::plot::{Series, hold_label};
     let duty = cfg.duties.iter().copied().fold(f64::INFINITY, f64::min);
-    let u = Prbs::new(cfg.prbs_order)?.sequence(SIGNAL_PLOT_PERIODS);
+    // Skip the PRBS's opening run of -1s so both signs show.
+    let u = Prbs::new(cfg.prbs_order)?.sequence(SIGNAL_PLOT_SKIP + SIGNAL_PLOT_PERIODS)
+        [SIGNAL_PLOT_SKIP..]
+        .to_vec();
     let palette = [
         (31, 119, 180),
         (255, 127, 14),

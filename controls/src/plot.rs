@@ -415,7 +415,8 @@ fn draw_panels<DB: DrawingBackend>(
             ($chart:expr) => {{
                 let mut chart = $chart;
                 let mut mesh = chart.configure_mesh();
-                mesh.axis_desc_style((FONT, 15));
+                mesh.axis_desc_style((FONT, 15))
+                    .light_line_style(WHITE.mix(0.0));
                 if last {
                     mesh.x_desc(x_label);
                 }
