@@ -242,7 +242,12 @@ pub struct FlightConfig {
     /// Horizontal acceleration per radian of tilt, as a fraction of g (the
     /// drone accelerates where it tilts). Default 0.5.
     pub tilt_accel_fraction: f64,
-    /// Propeller vibration at the base.
+    /// Natural frequency of the rubber vibration dampers between the drone
+    /// frame and the gimbal base plate, Hz (0: hard mount). Default 20.
+    pub isolator_freq_hz: f64,
+    /// Damping ratio of the dampers. Default 0.1.
+    pub isolator_damping: f64,
+    /// Propeller vibration at the drone frame (before the dampers).
     pub vibration: Vec<VibrationConfig>,
 }
 
@@ -257,6 +262,11 @@ pub struct EstimatorConfig {
     pub heading_gain: f64,
     /// Integral (bias) gain, rad/s^2. Default 0.002.
     pub bias_gain: f64,
+    /// Low-pass on the accelerometer before it is normalised, Hz. Default 10.
+    /// Without it, correlated vibration on two axes rectifies into a tilt
+    /// bias (the mean of `a_x / |a|` is not zero when `a_x` and `a_z` vibrate
+    /// together).
+    pub accel_lpf_hz: f64,
 }
 
 /// A biquad notch on the gyro signal of one axis.
@@ -331,11 +341,10 @@ impl GimbalConfig {
         let user: toml::Table = toml::from_str(text).map_err(|e| Error::ConfigParse {
             message: e.message().to_string(),
         })?;
-        let mut base = toml::Table::try_from(GimbalConfig::default()).map_err(|e| {
-            Error::ConfigParse {
+        let mut base =
+            toml::Table::try_from(GimbalConfig::default()).map_err(|e| Error::ConfigParse {
                 message: e.to_string(),
-            }
-        })?;
+            })?;
         merge(&mut base, user, "")?;
         let cfg: GimbalConfig =
             toml::Value::Table(base)
@@ -361,10 +370,7 @@ impl GimbalConfig {
         positive("sim.physics_rate_hz", s.physics_rate_hz)?;
         positive("sim.control_rate_hz", s.control_rate_hz)?;
         if s.control_rate_hz > s.physics_rate_hz {
-            return invalid(
-                "sim.control_rate_hz",
-                "must not exceed sim.physics_rate_hz",
-            );
+            return invalid("sim.control_rate_hz", "must not exceed sim.physics_rate_hz");
         }
         let ratio = s.physics_rate_hz / s.control_rate_hz;
         if (ratio - ratio.round()).abs() > 1e-9 {
@@ -395,11 +401,17 @@ impl GimbalConfig {
         for (i, v) in c.com_offset_mm.iter().enumerate() {
             finite(&format!("camera.com_offset_mm[{i}]"), *v)?;
             if v.abs() > 50.0 {
-                return invalid(&format!("camera.com_offset_mm[{i}]"), "must be within 50 mm");
+                return invalid(
+                    &format!("camera.com_offset_mm[{i}]"),
+                    "must be within 50 mm",
+                );
             }
         }
         for (i, name) in AXIS_NAMES.iter().enumerate() {
-            non_negative(&format!("links.inertia_kgm2.{name}"), *self.links.inertia_kgm2.get(i))?;
+            non_negative(
+                &format!("links.inertia_kgm2.{name}"),
+                *self.links.inertia_kgm2.get(i),
+            )?;
             let m = self.motor.get(i);
             let f = |k: &str| format!("motor.{name}.{k}");
             positive(&f("torque_limit_nm"), m.torque_limit_nm)?;
@@ -427,7 +439,11 @@ impl GimbalConfig {
             }
             for (k, n) in g.notches.iter().enumerate() {
                 positive(&f(&format!("notches[{k}].freq_hz")), n.freq_hz)?;
-                below_nyquist(&f(&format!("notches[{k}].freq_hz")), n.freq_hz, s.control_rate_hz)?;
+                below_nyquist(
+                    &f(&format!("notches[{k}].freq_hz")),
+                    n.freq_hz,
+                    s.control_rate_hz,
+                )?;
                 positive(&f(&format!("notches[{k}].q")), n.q)?;
             }
         }
@@ -438,7 +454,10 @@ impl GimbalConfig {
         }
         non_negative("imu.gyro_bias_walk_deg_s_rt_s", m.gyro_bias_walk_deg_s_rt_s)?;
         non_negative("imu.accel_noise_ug_rt_hz", m.accel_noise_ug_rt_hz)?;
-        non_negative("imu.frame_gyro_noise_deg_s_rt_hz", m.frame_gyro_noise_deg_s_rt_hz)?;
+        non_negative(
+            "imu.frame_gyro_noise_deg_s_rt_hz",
+            m.frame_gyro_noise_deg_s_rt_hz,
+        )?;
         non_negative("imu.heading_noise_deg", m.heading_noise_deg)?;
         non_negative("imu.accel_comp_residual", m.accel_comp_residual)?;
         let fl = &self.flight;
@@ -449,25 +468,54 @@ impl GimbalConfig {
                 "above the 10 m/s flight limit: the drone must not fly",
             );
         }
-        non_negative("flight.gust_attitude_deg_per_mps", fl.gust_attitude_deg_per_mps)?;
+        non_negative(
+            "flight.gust_attitude_deg_per_mps",
+            fl.gust_attitude_deg_per_mps,
+        )?;
         positive("flight.gust_bandwidth_hz", fl.gust_bandwidth_hz)?;
         for i in 0..3 {
-            finite(&format!("flight.maneuver_amp_deg[{i}]"), fl.maneuver_amp_deg[i])?;
-            positive(&format!("flight.maneuver_period_s[{i}]"), fl.maneuver_period_s[i])?;
+            finite(
+                &format!("flight.maneuver_amp_deg[{i}]"),
+                fl.maneuver_amp_deg[i],
+            )?;
+            positive(
+                &format!("flight.maneuver_period_s[{i}]"),
+                fl.maneuver_period_s[i],
+            )?;
         }
         non_negative("flight.tilt_accel_fraction", fl.tilt_accel_fraction)?;
+        non_negative("flight.isolator_freq_hz", fl.isolator_freq_hz)?;
+        non_negative("flight.isolator_damping", fl.isolator_damping)?;
+        if fl.isolator_freq_hz > 0.0 && fl.isolator_damping <= 0.0 {
+            return invalid(
+                "flight.isolator_damping",
+                "must be positive when the isolator is on",
+            );
+        }
         for (k, v) in fl.vibration.iter().enumerate() {
             positive(&format!("flight.vibration[{k}].freq_hz"), v.freq_hz)?;
-            below_nyquist(&format!("flight.vibration[{k}].freq_hz"), v.freq_hz, s.physics_rate_hz)?;
+            below_nyquist(
+                &format!("flight.vibration[{k}].freq_hz"),
+                v.freq_hz,
+                s.physics_rate_hz,
+            )?;
             for i in 0..3 {
-                finite(&format!("flight.vibration[{k}].angle_amp_deg[{i}]"), v.angle_amp_deg[i])?;
-                finite(&format!("flight.vibration[{k}].accel_amp_g[{i}]"), v.accel_amp_g[i])?;
+                finite(
+                    &format!("flight.vibration[{k}].angle_amp_deg[{i}]"),
+                    v.angle_amp_deg[i],
+                )?;
+                finite(
+                    &format!("flight.vibration[{k}].accel_amp_g[{i}]"),
+                    v.accel_amp_g[i],
+                )?;
             }
         }
         let e = &self.estimator;
         non_negative("estimator.accel_gain", e.accel_gain)?;
         non_negative("estimator.heading_gain", e.heading_gain)?;
         non_negative("estimator.bias_gain", e.bias_gain)?;
+        positive("estimator.accel_lpf_hz", e.accel_lpf_hz)?;
+        below_nyquist("estimator.accel_lpf_hz", e.accel_lpf_hz, s.control_rate_hz)?;
         let c = &self.controller;
         non_negative("controller.delay_us", c.delay_us)?;
         if c.delay_us > MAX_DELAY_US {
@@ -482,7 +530,11 @@ impl GimbalConfig {
             return invalid("controller.feedforward_gain", "must be within 0..1.5");
         }
         positive("controller.feedforward_lpf_hz", c.feedforward_lpf_hz)?;
-        below_nyquist("controller.feedforward_lpf_hz", c.feedforward_lpf_hz, s.control_rate_hz)?;
+        below_nyquist(
+            "controller.feedforward_lpf_hz",
+            c.feedforward_lpf_hz,
+            s.control_rate_hz,
+        )?;
         Ok(())
     }
 }
@@ -579,16 +631,22 @@ mod tests {
 
     #[test]
     fn partial_config_overrides_one_field() -> Result<(), Error> {
-        let cfg = GimbalConfig::from_toml("[motor.yaw]\ncoulomb_nm = 0.002\n")?;
-        assert_eq!(cfg.motor.yaw.coulomb_nm, 0.002);
-        assert_eq!(cfg.motor.yaw.static_nm, GimbalConfig::default().motor.yaw.static_nm);
+        let cfg = GimbalConfig::from_toml("[motor.yaw]\ncoulomb_nm = 0.0014\n")?;
+        assert_eq!(cfg.motor.yaw.coulomb_nm, 0.0014);
+        assert_eq!(
+            cfg.motor.yaw.static_nm,
+            GimbalConfig::default().motor.yaw.static_nm
+        );
         Ok(())
     }
 
     #[test]
     fn unknown_field_is_named() {
         let err = GimbalConfig::from_toml("[motor.pitch]\ntorque_limt_nm = 1.0\n").unwrap_err();
-        assert!(err.to_string().contains("motor.pitch.torque_limt_nm"), "{err}");
+        assert!(
+            err.to_string().contains("motor.pitch.torque_limt_nm"),
+            "{err}"
+        );
         let err = GimbalConfig::from_toml(
             "[[controller.axis.roll.notches]]\nfreq_hz = 100.0\nq = 3.0\nwidth = 2.0\n",
         )
@@ -599,7 +657,10 @@ mod tests {
     #[test]
     fn bad_values_are_rejected_with_their_field() {
         for (text, field) in [
-            ("[links.inertia_kgm2]\npitch = -1e-4\n", "links.inertia_kgm2.pitch"),
+            (
+                "[links.inertia_kgm2]\npitch = -1e-4\n",
+                "links.inertia_kgm2.pitch",
+            ),
             ("[sim]\ncontrol_rate_hz = 0.0\n", "sim.control_rate_hz"),
             ("[sim]\nphysics_rate_hz = 0.0\n", "sim.physics_rate_hz"),
             ("[camera]\nmass_kg = -0.3\n", "camera.mass_kg"),

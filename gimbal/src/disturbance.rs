@@ -56,6 +56,24 @@ struct Vib {
     ds: f64,
 }
 
+/// Transmissibility of the rubber dampers (base-excited spring-damper)
+/// `(2 z w s + w^2) / (s^2 + 2 z w s + w^2)` at `f_hz`; 1 when there are none.
+///
+/// The dampers are treated as a filter on the drone's motion: the gimbal's
+/// reaction torques on the plate are neglected, and the same filter is used
+/// for rotation and translation. Below 5 Hz (manoeuvres, gusts) it passes the
+/// motion within 1 %, so it is applied to the vibration lines only.
+pub fn isolator_response(cfg: &FlightConfig, f_hz: f64) -> num_complex::Complex64 {
+    use num_complex::Complex64;
+    if cfg.isolator_freq_hz <= 0.0 {
+        return Complex64::new(1.0, 0.0);
+    }
+    let wn = 2.0 * PI * cfg.isolator_freq_hz;
+    let s = Complex64::new(0.0, 2.0 * PI * f_hz);
+    let z = cfg.isolator_damping;
+    (2.0 * z * wn * s + wn * wn) / (s * s + 2.0 * z * wn * s + wn * wn)
+}
+
 /// Generator of the base motion, advanced in fixed steps.
 #[derive(Debug, Clone)]
 pub struct BaseMotion {
@@ -88,13 +106,20 @@ impl BaseMotion {
             .iter()
             .map(|v| {
                 let omega = 2.0 * PI * v.freq_hz;
+                // The dampers' steady-state response to a sinusoid: scale the
+                // amplitude and shift the phase (exact for a linear isolator).
+                let iso = isolator_response(cfg, v.freq_hz);
+                let shift = |(c, s): (f64, f64)| {
+                    let (ic, is) = (iso.arg().cos(), iso.arg().sin());
+                    (c * ic - s * is, s * ic + c * is)
+                };
                 Vib {
                     label: v.label,
                     omega,
-                    amp_rad: v.angle_amp_deg.map(f64::to_radians),
-                    acc_mps2: v.accel_amp_g.map(|g| g * G_MPS2),
-                    phase: [phase(), phase(), phase()],
-                    acc_phase: [phase(), phase(), phase()],
+                    amp_rad: v.angle_amp_deg.map(|a| a.to_radians() * iso.norm()),
+                    acc_mps2: v.accel_amp_g.map(|g| g * G_MPS2 * iso.norm()),
+                    phase: [shift(phase()), shift(phase()), shift(phase())],
+                    acc_phase: [shift(phase()), shift(phase()), shift(phase())],
                     c: 1.0,
                     s: 0.0,
                     dc: (omega * dt).cos(),
@@ -209,7 +234,8 @@ impl BaseMotion {
             for i in 0..3 {
                 let n: f64 = StandardNormal.sample(&mut self.rng);
                 self.gust_u[i] += self.gust_u_alpha * (sd * n - self.gust_u[i]);
-                let a = w * w * (self.gust_u[i] - self.gust_x[i]) - 2.0 * GUST_ZETA * w * self.gust_v[i];
+                let a = w * w * (self.gust_u[i] - self.gust_x[i])
+                    - 2.0 * GUST_ZETA * w * self.gust_v[i];
                 self.gust_v[i] += a * dt;
                 self.gust_x[i] += self.gust_v[i] * dt;
             }
@@ -245,10 +271,16 @@ mod tests {
         let (b1, _) = m.sample();
         // Finite-difference rate of the rotation vs the reported world rate.
         let d = b1.rot * b0.rot.transpose();
-        let w_fd = Vector3::new(d[(2, 1)] - d[(1, 2)], d[(0, 2)] - d[(2, 0)], d[(1, 0)] - d[(0, 1)])
-            / (2.0 * dt);
+        let w_fd = Vector3::new(
+            d[(2, 1)] - d[(1, 2)],
+            d[(0, 2)] - d[(2, 0)],
+            d[(1, 0)] - d[(0, 1)],
+        ) / (2.0 * dt);
         let w_mid = (b0.rate + b1.rate) * 0.5;
-        assert!((w_fd - w_mid).norm() < 1e-2 * w_mid.norm().max(1e-3), "{w_fd} vs {w_mid}");
+        assert!(
+            (w_fd - w_mid).norm() < 1e-2 * w_mid.norm().max(1e-3),
+            "{w_fd} vs {w_mid}"
+        );
     }
 
     #[test]
@@ -269,6 +301,9 @@ mod tests {
         }
         let rms_deg = (sum / n as f64).sqrt().to_degrees();
         let want = cfg.flight.gust_attitude_deg_per_mps * cfg.flight.wind_mps;
-        assert!((rms_deg / want - 1.0).abs() < 0.3, "rms {rms_deg} want {want}");
+        assert!(
+            (rms_deg / want - 1.0).abs() < 0.3,
+            "rms {rms_deg} want {want}"
+        );
     }
 }

@@ -71,7 +71,8 @@ impl Estimator {
         let fwd = r * Vector3::x();
         let heading_est = fwd.y.atan2(fwd.x);
         let mut dh = heading_rad - heading_est;
-        dh = (dh + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+        dh = (dh + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+            - std::f64::consts::PI;
         let eh = up_est * dh;
         e += eh * self.kp_head;
         e_total += eh * self.kp_head.signum();
@@ -98,6 +99,7 @@ mod tests {
             accel_gain: 1.0,
             heading_gain: 0.5,
             bias_gain: 0.1,
+            accel_lpf_hz: 10.0,
         };
         let truth = UnitQuaternion::from_euler_angles(0.05, -0.08, 0.3);
         let bias = Vector3::new(0.01, -0.02, 0.015);

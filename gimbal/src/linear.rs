@@ -118,7 +118,10 @@ impl AxisModel {
 
     /// Closed loop from the angle command to the camera angle.
     pub fn closed_loop(&self, f_hz: f64) -> Complex64 {
-        let fwd = self.pid.pi_response(f_hz) * self.angle_kp * self.actuator(f_hz) * self.plant_angle(f_hz);
+        let fwd = self.pid.pi_response(f_hz)
+            * self.angle_kp
+            * self.actuator(f_hz)
+            * self.plant_angle(f_hz);
         fwd / (1.0 + self.loop_tf(f_hz))
     }
 
@@ -248,7 +251,9 @@ mod tests {
         // w = pi/(2 tau), GM = -20 log10(w_c / w_180).
         let wc = 100.0;
         let tau = 0.002;
-        let grid: Vec<f64> = (0..4000).map(|k| 0.5 * (1.0f64 + k as f64 * 0.003).powi(3)).collect();
+        let grid: Vec<f64> = (0..4000)
+            .map(|k| 0.5 * (1.0f64 + k as f64 * 0.003).powi(3))
+            .collect();
         let l = |f: f64| {
             let s = Complex64::new(0.0, 2.0 * PI * f);
             wc * (-s * tau).exp() / s
@@ -256,8 +261,16 @@ mod tests {
         let a = analyse_response(&grid, l, |f| l(f) / (1.0 + l(f)));
         let pm = 90.0 - (wc * tau).to_degrees();
         let gm = -20.0 * (wc / (PI / (2.0 * tau))).log10();
-        assert!((a.phase_margin_deg - pm).abs() < 0.05, "{} vs {pm}", a.phase_margin_deg);
-        assert!((a.gain_margin_db - gm).abs() < 0.05, "{} vs {gm}", a.gain_margin_db);
+        assert!(
+            (a.phase_margin_deg - pm).abs() < 0.05,
+            "{} vs {pm}",
+            a.phase_margin_deg
+        );
+        assert!(
+            (a.gain_margin_db - gm).abs() < 0.05,
+            "{} vs {gm}",
+            a.gain_margin_db
+        );
         assert!((a.crossover_hz - wc / (2.0 * PI)).abs() < 0.01);
     }
 

@@ -132,7 +132,8 @@ impl Recording {
         self.base_deg.push(d(&o.base_angles));
         self.cam_rate_deg_s.push(d(&o.cam_rate));
         self.base_rate_deg_s.push(d(&o.base_rate));
-        self.torque_nm.push([o.motor_torque.x, o.motor_torque.y, o.motor_torque.z]);
+        self.torque_nm
+            .push([o.motor_torque.x, o.motor_torque.y, o.motor_torque.z]);
         self.command_deg.push(d(&o.command.angles));
     }
 }
@@ -149,6 +150,8 @@ pub struct FlightMetrics {
     dft_cam: Vec<Dft3>,
     dft_base: Vec<Dft3>,
     lines: Vec<(Label, f64)>,
+    /// Rate amplitude of each line at the drone frame, rad/s (norm over axes).
+    frame_amp: Vec<f64>,
     st: f64,
     stt: f64,
     se: [f64; 3],
@@ -164,8 +167,15 @@ impl FlightMetrics {
     /// vibration lines of the config.
     pub fn new(cfg: &GimbalConfig, record_hz: Option<f64>) -> Self {
         let fs = cfg.sim.control_rate_hz;
-        let lines: Vec<(Label, f64)> = cfg.flight.vibration.iter().map(|v| (v.label, v.freq_hz)).collect();
-        let decimate = record_hz.map(|r| (fs / r).round().max(1.0) as u64).unwrap_or(0);
+        let lines: Vec<(Label, f64)> = cfg
+            .flight
+            .vibration
+            .iter()
+            .map(|v| (v.label, v.freq_hz))
+            .collect();
+        let decimate = record_hz
+            .map(|r| (fs / r).round().max(1.0) as u64)
+            .unwrap_or(0);
         Self {
             settle_s: cfg.sim.settle_s,
             n: 0.0,
@@ -176,11 +186,25 @@ impl FlightMetrics {
             dft_cam: lines.iter().map(|l| Dft3::new(l.1, fs)).collect(),
             dft_base: lines.iter().map(|l| Dft3::new(l.1, fs)).collect(),
             lines,
+            frame_amp: cfg
+                .flight
+                .vibration
+                .iter()
+                .map(|v| {
+                    let w = 2.0 * PI * v.freq_hz;
+                    v.angle_amp_deg
+                        .iter()
+                        .map(|a| (a.to_radians() * w).powi(2))
+                        .sum::<f64>()
+                        .sqrt()
+                })
+                .collect(),
             st: 0.0,
             stt: 0.0,
             se: [0.0; 3],
             ste: [0.0; 3],
-            recording: record_hz.map(|_| Recording::with_capacity(fs / decimate as f64, cfg.sim.duration_s)),
+            recording: record_hz
+                .map(|_| Recording::with_capacity(fs / decimate as f64, cfg.sim.duration_s)),
             decimate,
             tick: 0,
         }
@@ -244,8 +268,12 @@ pub struct FlightReport {
     pub peak_pointing_error_deg: f64,
     /// RMS of the camera's body rate (magnitude), deg/s.
     pub camera_rate_jitter_deg_s: f64,
-    /// Base-to-camera rate transmissibility at each vibration line, dB.
+    /// Drone-frame-to-camera rate transmissibility at each vibration line
+    /// (dampers and gimbal), dB.
     pub transmissibility_db: BTreeMap<String, f64>,
+    /// Gimbal-plate-to-camera rate transmissibility (the gimbal alone,
+    /// after the dampers), dB.
+    pub gimbal_transmissibility_db: BTreeMap<String, f64>,
     /// Largest linear trend of the pointing error over the run, deg/min.
     pub drift_deg_per_min: f64,
     /// Drift per axis, deg/min.
@@ -261,7 +289,10 @@ impl FlightMetrics {
         let mut worst_drift: f64 = 0.0;
         let det = self.n * self.stt - self.st * self.st;
         for (i, name) in AXIS_NAMES.iter().enumerate() {
-            axis.insert(name.to_string(), (self.sum_sq_axis[i] / n).sqrt().to_degrees());
+            axis.insert(
+                name.to_string(),
+                (self.sum_sq_axis[i] / n).sqrt().to_degrees(),
+            );
             let slope = if det.abs() > 0.0 && self.n > 2.0 {
                 (self.n * self.ste[i] - self.st * self.se[i]) / det
             } else {
@@ -272,11 +303,18 @@ impl FlightMetrics {
             drift.insert(name.to_string(), d);
         }
         let mut tr = BTreeMap::new();
+        let mut tr_gimbal = BTreeMap::new();
         for (k, (label, f)) in self.lines.iter().enumerate() {
+            let key = format!("{}_{}hz", label.as_str(), f.round() as i64);
+            let cam = self.dft_cam[k].magnitude();
             let b = self.dft_base[k].magnitude();
             if b > 0.0 {
-                let db = 20.0 * (self.dft_cam[k].magnitude() / b).max(1e-12).log10();
-                tr.insert(format!("{}_{}hz", label.as_str(), f.round() as i64), db);
+                tr_gimbal.insert(key.clone(), 20.0 * (cam / b).max(1e-12).log10());
+            }
+            // A sinusoid of amplitude A gives a single-bin DFT of A n / 2.
+            let frame = self.frame_amp[k] * self.n / 2.0;
+            if frame > 0.0 {
+                tr.insert(key, 20.0 * (cam / frame).max(1e-12).log10());
             }
         }
         FlightReport {
@@ -285,6 +323,7 @@ impl FlightMetrics {
             peak_pointing_error_deg: self.peak.to_degrees(),
             camera_rate_jitter_deg_s: (self.rate_sq / n).sqrt().to_degrees(),
             transmissibility_db: tr,
+            gimbal_transmissibility_db: tr_gimbal,
             drift_deg_per_min: worst_drift,
             drift_axis_deg_per_min: drift,
         }
@@ -386,7 +425,11 @@ pub fn step_response(cfg: &GimbalConfig, axis: usize, size_deg: f64, trace: bool
     let size = h.size.abs().max(1e-12);
     StepReport {
         overshoot_pct: ((h.max_y - h.size) / size * 100.0).max(0.0),
-        settling_ms: if settled { h.last_out * 1e3 } else { STEP_WINDOW_S * 1e3 },
+        settling_ms: if settled {
+            h.last_out * 1e3
+        } else {
+            STEP_WINDOW_S * 1e3
+        },
         settled: settled && s.diverged.is_none(),
         iae_deg_s: h.iae.to_degrees(),
         itae_deg_s2: h.itae.to_degrees(),
@@ -477,7 +520,10 @@ pub fn evaluate(cfg: &GimbalConfig) -> Result<Report, Error> {
 ///
 /// # Errors
 /// As [`evaluate`].
-pub fn evaluate_with(cfg: &GimbalConfig, opts: EvalOptions) -> Result<(Report, Option<Recording>), Error> {
+pub fn evaluate_with(
+    cfg: &GimbalConfig,
+    opts: EvalOptions,
+) -> Result<(Report, Option<Recording>), Error> {
     cfg.validate()?;
     let mut margins = BTreeMap::new();
     let mut problems: Vec<String> = Vec::new();
@@ -547,19 +593,44 @@ pub fn evaluate_with(cfg: &GimbalConfig, opts: EvalOptions) -> Result<(Report, O
         .map(|(_, v)| *v);
     let mut targets = BTreeMap::new();
     let mut check = |name: &str, value: f64, target: f64, upper: bool| {
-        let met = value.is_finite() && if upper { value <= target } else { value >= target };
+        let met = value.is_finite()
+            && if upper {
+                value <= target
+            } else {
+                value >= target
+            };
         targets.insert(name.to_string(), TargetCheck { value, target, met });
     };
-    check("rms_pointing_error_deg", flight.rms_pointing_error_deg, targets::RMS_POINTING_DEG, true);
-    check("camera_rate_jitter_deg_s", flight.camera_rate_jitter_deg_s, targets::RATE_JITTER_DEG_S, true);
+    check(
+        "rms_pointing_error_deg",
+        flight.rms_pointing_error_deg,
+        targets::RMS_POINTING_DEG,
+        true,
+    );
+    check(
+        "camera_rate_jitter_deg_s",
+        flight.camera_rate_jitter_deg_s,
+        targets::RATE_JITTER_DEG_S,
+        true,
+    );
     if let Some(b) = blade {
-        check("transmissibility_blade_pass_db", b, targets::BLADE_PASS_DB, true);
+        check(
+            "transmissibility_blade_pass_db",
+            b,
+            targets::BLADE_PASS_DB,
+            true,
+        );
     }
     check("step_overshoot_pct", os, targets::OVERSHOOT_PCT, true);
     check("step_settling_ms", st, targets::SETTLING_MS, true);
     check("phase_margin_deg", pm, targets::PM_DEG, false);
     check("gain_margin_db", gm, targets::GM_DB, false);
-    check("drift_deg_per_min", flight.drift_deg_per_min, targets::DRIFT_DEG_MIN, true);
+    check(
+        "drift_deg_per_min",
+        flight.drift_deg_per_min,
+        targets::DRIFT_DEG_MIN,
+        true,
+    );
     let report = Report {
         rms_pointing_error_deg: flight.rms_pointing_error_deg,
         peak_pointing_error_deg: flight.peak_pointing_error_deg,
@@ -596,5 +667,51 @@ mod tests {
         println!("{}", serde_json::to_string_pretty(&r).unwrap_or_default());
         println!("took {:?}", t0.elapsed());
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod debug_tests {
+    use super::*;
+
+    #[test]
+    #[ignore = "development aid"]
+    fn debug_flight_components() {
+        let mut cfg = GimbalConfig::default();
+        let tuned = crate::tune::tune(&cfg, crate::tune::Method::Sweep, &mut |_| {}).unwrap();
+        cfg = tuned.config;
+        cfg.sim.duration_s = 20.0;
+        for (fl, vib, noise) in [
+            (false, false, false),
+            (false, false, true),
+            (true, false, false),
+            (false, true, false),
+            (true, true, true),
+        ] {
+            let mut fm = FlightMetrics::new(&cfg, None);
+            let s = run(
+                &cfg,
+                &RunOptions {
+                    duration_s: 20.0,
+                    disturbances: Disturbances {
+                        flight: fl,
+                        vibration: vib,
+                    },
+                    sensor_noise: noise,
+                    seed: 0,
+                },
+                &mut fm,
+            );
+            let r = fm.report();
+            println!(
+                "flight {fl} vib {vib} noise {noise}: div {:?} rms {:.4} axes {:?} drift {:?} jitter {:.3} tr {:?}",
+                s.diverged,
+                r.rms_pointing_error_deg,
+                r.rms_pointing_error_axis_deg,
+                r.drift_axis_deg_per_min,
+                r.camera_rate_jitter_deg_s,
+                r.transmissibility_db
+            );
+        }
     }
 }

@@ -190,7 +190,8 @@ impl Controller {
     /// from the estimate to the command, rad) plus a commanded rate.
     #[inline]
     pub fn rate_command(&self, att_err: &Vector3<f64>, rate_ff: &Vector3<f64>) -> Vector3<f64> {
-        (self.angle_kp.component_mul(att_err) + rate_ff).map(|w| w.clamp(-self.max_rate, self.max_rate))
+        (self.angle_kp.component_mul(att_err) + rate_ff)
+            .map(|w| w.clamp(-self.max_rate, self.max_rate))
     }
 
     /// Body-axis torques from the rate PIDs.
@@ -248,7 +249,10 @@ mod tests {
         let (i_no, n_no) = run(0.0);
         assert!(i_no > 1.9, "integrator without anti-windup {i_no}");
         assert!(i_aw < 0.05, "integrator with anti-windup {i_aw}");
-        assert!(n_aw <= 1 && n_no > 1000, "recovery {n_aw} vs {n_no} samples");
+        assert!(
+            n_aw <= 1 && n_no > 1000,
+            "recovery {n_aw} vs {n_no} samples"
+        );
     }
 
     #[test]
@@ -281,6 +285,9 @@ mod tests {
             }
         }
         let raw = 1e-3 * w;
-        assert!(peak < 0.2 * raw, "filtered D peak {peak} vs unfiltered {raw}");
+        assert!(
+            peak < 0.2 * raw,
+            "filtered D peak {peak} vs unfiltered {raw}"
+        );
     }
 }

@@ -294,8 +294,8 @@ impl Plant {
         for i in 0..3 {
             let over = q[i].abs() - p.joint_limit_rad;
             if over > 0.0 {
-                tau_joint[i] -= q[i].signum() * over * STOP_STIFFNESS_NM_RAD
-                    + qd[i] * STOP_DAMPING_NMS;
+                tau_joint[i] -=
+                    q[i].signum() * over * STOP_STIFFNESS_NM_RAD + qd[i] * STOP_DAMPING_NMS;
             }
         }
         let mut torque = a_inv.transpose() * tau_joint;
@@ -405,7 +405,8 @@ impl Plant {
             e += 0.5 * p.rotor_inertia[i] * s.rotor_rate[i].powi(2);
             e += 0.5 * p.stiffness[i] * (s.rotor[i] - q[i]).powi(2);
             if p.cogging[i] != 0.0 {
-                e -= p.cogging[i] / p.cogging_per_rad[i] * (p.cogging_per_rad[i] * s.rotor[i]).cos();
+                e -=
+                    p.cogging[i] / p.cogging_per_rad[i] * (p.cogging_per_rad[i] * s.rotor[i]).cos();
             }
         }
         e
@@ -467,7 +468,10 @@ mod tests {
         let d8 = energy_drift(8000.0);
         let d16 = energy_drift(16000.0);
         assert!(d8 < 1e-4, "relative energy drift {d8} at 8 kHz");
-        assert!(d16 < d8 / 12.0, "drift {d16} at 16 kHz vs {d8} at 8 kHz: not an integration error");
+        assert!(
+            d16 < d8 / 12.0,
+            "drift {d16} at 16 kHz vs {d8} at 8 kHz: not an integration error"
+        );
     }
 
     #[test]
@@ -527,7 +531,13 @@ mod tests {
         let mut plant = Plant::new(p);
         let base = BaseSample::at_rest();
         for _ in 0..4000 {
-            plant.step(1.0 / 8000.0, &base, &base, &base, &Vector3::new(0.0, tau, 0.0));
+            plant.step(
+                1.0 / 8000.0,
+                &base,
+                &base,
+                &base,
+                &Vector3::new(0.0, tau, 0.0),
+            );
         }
         assert!(plant.joint_angles(&base.rot).y.abs() < 1e-3);
         assert!(plant.state.rotor_rate.y.abs() < 1e-2);

@@ -15,6 +15,7 @@ use rand_distr::{Distribution, StandardNormal};
 use crate::config::GimbalConfig;
 use crate::disturbance::{BaseMotion, Disturbances};
 use crate::estimator::{Estimator, heading_of};
+use crate::filters::Biquad;
 use crate::pid::Controller;
 use crate::plant::{
     BaseSample, G_MPS2, Plant, PlantParams, joint_angles, joint_axes, quat_to_rot, rot_from_angles,
@@ -149,6 +150,12 @@ pub fn run_with_params<H: Hook>(
         Vector3::zeros()
     };
     let resid = imu.accel_comp_residual;
+    let lpf_hz = cfg.estimator.accel_lpf_hz;
+    let mut acc_lpf = [Biquad::lowpass(lpf_hz, std::f64::consts::FRAC_1_SQRT_2, fs_c); 3];
+    for f in &mut acc_lpf {
+        f.reset_to(0.0);
+    }
+    acc_lpf[2].reset_to(G_MPS2);
 
     // Start: camera on the command, at rest; rotors on the joint angles.
     let mut cmd = Command::default();
@@ -199,6 +206,11 @@ pub fn run_with_params<H: Hook>(
         }
         let joints = joint_angles(&(b_cur.rot.transpose() * rc));
         // --- estimation and control ---
+        let accel = Vector3::new(
+            acc_lpf[0].step(accel.x),
+            acc_lpf[1].step(accel.y),
+            acc_lpf[2].step(accel.z),
+        );
         let corrected = est.update(&gyro, &accel, heading, tc);
         let filtered = ctrl.filter_gyro(&corrected);
         hook.command(t, &mut cmd);
@@ -297,6 +309,10 @@ mod tests {
         let s = run(&cfg, &opts, &mut h);
         assert!(s.diverged.is_none());
         // Only the balance error's gravity torque disturbs it; the integrator removes it.
-        assert!(h.0.norm().to_degrees() < 0.005, "final error {}", h.0.norm().to_degrees());
+        assert!(
+            h.0.norm().to_degrees() < 0.005,
+            "final error {}",
+            h.0.norm().to_degrees()
+        );
     }
 }

@@ -1,1 +1,433 @@
-//! Tree tracking.
+//! Tree tracking (the study's future work, section 5.4): keep the canopy band
+//! centred in the thermal image while the drone drifts.
+//!
+//! A synthetic target stands in for the `pipeline` frames: the canopy band
+//! centre is at elevation `atan((h_drone - h_canopy) / standoff)` below the
+//! horizon; the drone's altitude drifts (barometric hold drift as a random
+//! walk of vertical speed, plus a slow wave). At the camera's 30 Hz frame
+//! rate the image gives the band's offset from the image centre in pixels,
+//! with pixel noise, delivered after the processing latency.
+//!
+//! The outer loop turns each measurement into a target elevation (camera
+//! pitch at exposure plus the measured offset) and runs a recursive
+//! least-squares estimator with forgetting on `target(t) = a + b t`: `b` is
+//! the online estimate of the drift rate. The pitch command is the
+//! estimate's prediction at the current time (which also compensates the
+//! image latency) and `b` is fed forward as a rate command. The baseline is
+//! a plain integrating visual servo on the same measurements.
+
+use std::collections::VecDeque;
+
+use nalgebra::{Matrix2, Vector2};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::Serialize;
+
+use crate::Error;
+use crate::config::GimbalConfig;
+use crate::disturbance::Disturbances;
+use crate::sim::{Command, Hook, Observation, RunOptions, run};
+
+/// Tracking scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackConfig {
+    /// Length, s. Default 60.
+    pub duration_s: f64,
+    /// Camera-to-canopy standoff, m. Default 6.1 (20 ft, the study's standoff).
+    pub standoff_m: f64,
+    /// Initial height of the camera above the canopy band centre, m. Default 1.0.
+    pub height_above_canopy_m: f64,
+    /// Mean vertical drift speed of the drone, m/s. Default 0.03.
+    pub drift_mps: f64,
+    /// Random walk of the drift speed, m/s/sqrt(s). Default 0.01.
+    pub drift_walk_mps_rt_s: f64,
+    /// Amplitude of the slow altitude wave, m. Default 0.3.
+    pub wave_m: f64,
+    /// Period of the slow altitude wave, s. Default 12.
+    pub wave_period_s: f64,
+    /// Frame rate, Hz. Default 30 (FLIR Vue Pro R, NTSC).
+    pub frame_rate_hz: f64,
+    /// Image processing latency, s. Default 0.066 (two frames).
+    pub latency_s: f64,
+    /// Vertical field of view, deg. Default 35 (6.8 mm lens).
+    pub vfov_deg: f64,
+    /// Image height, px. Default 256.
+    pub height_px: f64,
+    /// Noise of the band-centre measurement, px RMS. Default 0.7.
+    pub pixel_noise_px: f64,
+    /// RLS forgetting factor per frame. Default 0.97.
+    pub forgetting: f64,
+    /// Gain of the baseline integrating servo, per frame. Default 0.3.
+    pub servo_gain: f64,
+    /// Seed. Default 11.
+    pub seed: u64,
+}
+
+impl Default for TrackConfig {
+    fn default() -> Self {
+        Self {
+            duration_s: 60.0,
+            standoff_m: 6.1,
+            height_above_canopy_m: 1.0,
+            drift_mps: 0.03,
+            drift_walk_mps_rt_s: 0.01,
+            wave_m: 0.3,
+            wave_period_s: 12.0,
+            frame_rate_hz: 30.0,
+            latency_s: 0.066,
+            vfov_deg: 35.0,
+            height_px: 256.0,
+            pixel_noise_px: 0.7,
+            forgetting: 0.97,
+            servo_gain: 0.3,
+            seed: 11,
+        }
+    }
+}
+
+impl TrackConfig {
+    /// Checks the values.
+    ///
+    /// # Errors
+    /// [`Error::InvalidConfig`] naming the bad field.
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |field: &str, reason: &str| {
+            Err(Error::InvalidConfig {
+                field: format!("track.{field}"),
+                reason: reason.to_string(),
+            })
+        };
+        for (name, v) in [
+            ("duration_s", self.duration_s),
+            ("standoff_m", self.standoff_m),
+            ("frame_rate_hz", self.frame_rate_hz),
+            ("vfov_deg", self.vfov_deg),
+            ("height_px", self.height_px),
+            ("wave_period_s", self.wave_period_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(name, "must be positive");
+            }
+        }
+        for (name, v) in [
+            ("latency_s", self.latency_s),
+            ("pixel_noise_px", self.pixel_noise_px),
+            ("drift_walk_mps_rt_s", self.drift_walk_mps_rt_s),
+            ("wave_m", self.wave_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(name, "must not be negative");
+            }
+        }
+        if !self.drift_mps.is_finite() || self.drift_mps.abs() > 2.0 {
+            return bad("drift_mps", "must be within +-2 m/s");
+        }
+        if !(self.forgetting > 0.5 && self.forgetting <= 1.0) {
+            return bad("forgetting", "must be within (0.5, 1]");
+        }
+        if !(self.servo_gain > 0.0 && self.servo_gain < 2.0) {
+            return bad("servo_gain", "must be within (0, 2)");
+        }
+        if self.duration_s > 3600.0 {
+            return bad("duration_s", "must be at most 3600 s");
+        }
+        Ok(())
+    }
+}
+
+/// Outer-loop strategy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Strategy {
+    /// RLS drift estimation with prediction and rate feed-forward.
+    Adaptive,
+    /// Integrating visual servo.
+    Servo,
+}
+
+/// The drone's altitude drift (synthetic, seeded).
+#[derive(Debug, Clone)]
+struct Drone {
+    h: f64,
+    v_walk: f64,
+    rng: ChaCha8Rng,
+}
+
+struct TrackHook<'a> {
+    tc: &'a TrackConfig,
+    strategy: Strategy,
+    dt: f64,
+    drone: Drone,
+    next_frame: f64,
+    pending: VecDeque<(f64, f64, f64)>,
+    rng: ChaCha8Rng,
+    // RLS on target(t) = a + b t.
+    theta: Vector2<f64>,
+    p: Matrix2<f64>,
+    cmd_pitch: f64,
+    rate_ff: f64,
+    cam_pitch: f64,
+    target: f64,
+    sum_sq_px: f64,
+    n: f64,
+    peak_px: f64,
+    /// Samples `(t, true target deg, camera pitch deg, offset px, drift estimate deg/s)` at 100 Hz.
+    series: Vec<[f64; 5]>,
+    tick: u64,
+    warmup_s: f64,
+}
+
+impl TrackHook<'_> {
+    fn deg_per_px(&self) -> f64 {
+        self.tc.vfov_deg / self.tc.height_px
+    }
+
+    fn advance_drone(&mut self, t: f64) {
+        let tc = self.tc;
+        let n: f64 = StandardNormal.sample(&mut self.drone.rng);
+        self.drone.v_walk += tc.drift_walk_mps_rt_s * self.dt.sqrt() * n;
+        let wave_v = tc.wave_m * 2.0 * std::f64::consts::PI / tc.wave_period_s
+            * (2.0 * std::f64::consts::PI * t / tc.wave_period_s).cos();
+        self.drone.h += (tc.drift_mps + self.drone.v_walk + wave_v) * self.dt;
+        // Camera pitch down (+) needed to centre the band.
+        self.target = (self.drone.h / tc.standoff_m).atan();
+    }
+}
+
+impl Hook for TrackHook<'_> {
+    fn command(&mut self, t: f64, cmd: &mut Command) {
+        if t == 0.0 && self.tick == 0 {
+            self.target = (self.drone.h / self.tc.standoff_m).atan();
+            self.cmd_pitch = self.target;
+            self.theta = Vector2::new(self.target, 0.0);
+        }
+        if self.strategy == Strategy::Adaptive {
+            self.cmd_pitch = self.theta[0] + self.theta[1] * t;
+            self.rate_ff = self.theta[1];
+        }
+        cmd.angles.y = self.cmd_pitch;
+        cmd.rate_ff.y = self.rate_ff;
+    }
+
+    fn observe(&mut self, o: &Observation) -> bool {
+        let t = o.t;
+        self.advance_drone(t);
+        self.cam_pitch = o.command.angles.y - o.error.y;
+        let dpp = self.deg_per_px().to_radians();
+        // Expose a frame.
+        if t >= self.next_frame {
+            let n: f64 = StandardNormal.sample(&mut self.rng);
+            let px = (self.target - self.cam_pitch) / dpp + self.tc.pixel_noise_px * n;
+            self.pending.push_back((t + self.tc.latency_s, t, px));
+            self.next_frame += 1.0 / self.tc.frame_rate_hz;
+        }
+        // Deliver processed frames.
+        while let Some(&(ready, t_exp, px)) = self.pending.front() {
+            if ready > t {
+                break;
+            }
+            self.pending.pop_front();
+            // Camera pitch at exposure: the gimbal's own attitude history is
+            // known; the command at exposure minus the loop error is used.
+            let cam_at_exp = self.series_cam_at(t_exp);
+            let z = cam_at_exp + px * dpp;
+            match self.strategy {
+                Strategy::Adaptive => {
+                    let phi = Vector2::new(1.0, t_exp);
+                    let lam = self.tc.forgetting;
+                    let pphi = self.p * phi;
+                    let k = pphi / (lam + phi.dot(&pphi));
+                    self.theta += k * (z - phi.dot(&self.theta));
+                    self.p = (self.p - k * pphi.transpose()) / lam;
+                }
+                Strategy::Servo => {
+                    self.cmd_pitch += self.tc.servo_gain * px * dpp;
+                }
+            }
+        }
+        if t >= self.warmup_s {
+            let e_px = (self.target - self.cam_pitch) / dpp;
+            self.sum_sq_px += e_px * e_px;
+            self.n += 1.0;
+            self.peak_px = self.peak_px.max(e_px.abs());
+        }
+        if self.tick % ((0.01 / self.dt).round().max(1.0) as u64) == 0 {
+            self.series.push([
+                t,
+                self.target.to_degrees(),
+                self.cam_pitch.to_degrees(),
+                (self.target - self.cam_pitch) / dpp,
+                self.theta[1].to_degrees(),
+            ]);
+        }
+        self.tick += 1;
+        true
+    }
+}
+
+impl TrackHook<'_> {
+    /// Camera pitch at time `t` from the recorded series (nearest sample).
+    fn series_cam_at(&self, t: f64) -> f64 {
+        match self
+            .series
+            .iter()
+            .rev()
+            .find(|s| s[0] <= t)
+            .or_else(|| self.series.first())
+        {
+            Some(s) => s[2].to_radians(),
+            None => self.cam_pitch,
+        }
+    }
+}
+
+/// Result of one tracking run.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrackRun {
+    /// Strategy.
+    pub strategy: Strategy,
+    /// RMS offset of the canopy band from the image centre (true), px.
+    pub rms_offset_px: f64,
+    /// Peak offset, px.
+    pub peak_offset_px: f64,
+    /// Final drift estimate, deg/s (adaptive only).
+    pub drift_estimate_deg_s: f64,
+    /// True mean drift of the target elevation over the last 5 s, deg/s.
+    pub drift_true_deg_s: f64,
+    /// Whether the gimbal loop diverged.
+    pub diverged: Option<String>,
+    /// `(t, target deg, camera pitch deg, offset px, drift estimate deg/s)` at 100 Hz.
+    #[serde(skip)]
+    pub series: Vec<[f64; 5]>,
+}
+
+/// Both strategies on the same drone drift, sensor noise and gusts.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrackReport {
+    /// Adaptive (RLS) outer loop.
+    pub adaptive: TrackRun,
+    /// Integrating servo baseline.
+    pub servo: TrackRun,
+    /// Pixel pitch, deg/px.
+    pub deg_per_px: f64,
+    /// Improvement of the RMS offset, %.
+    pub improvement_pct: f64,
+}
+
+/// Runs tree tracking with both outer loops under the flight profile.
+///
+/// # Errors
+/// [`Error::InvalidConfig`] for a bad gimbal or tracking config.
+pub fn track(cfg: &GimbalConfig, tc: &TrackConfig) -> Result<TrackReport, Error> {
+    cfg.validate()?;
+    tc.validate()?;
+    let one = |strategy: Strategy| -> TrackRun {
+        let dt = 1.0 / cfg.sim.control_rate_hz;
+        let mut h = TrackHook {
+            tc,
+            strategy,
+            dt,
+            drone: Drone {
+                h: tc.height_above_canopy_m,
+                v_walk: 0.0,
+                rng: ChaCha8Rng::seed_from_u64(tc.seed),
+            },
+            next_frame: 0.0,
+            pending: VecDeque::with_capacity(8),
+            rng: ChaCha8Rng::seed_from_u64(tc.seed ^ 0x1ab),
+            theta: Vector2::zeros(),
+            p: Matrix2::identity() * 1e3,
+            cmd_pitch: 0.0,
+            rate_ff: 0.0,
+            cam_pitch: 0.0,
+            target: 0.0,
+            sum_sq_px: 0.0,
+            n: 0.0,
+            peak_px: 0.0,
+            series: Vec::with_capacity((tc.duration_s * 100.0) as usize + 2),
+            tick: 0,
+            warmup_s: 2.0_f64.min(tc.duration_s / 2.0),
+        };
+        let s = run(
+            cfg,
+            &RunOptions {
+                duration_s: tc.duration_s,
+                disturbances: Disturbances::ALL,
+                sensor_noise: true,
+                seed: 900,
+            },
+            &mut h,
+        );
+        let tail: Vec<&[f64; 5]> = h
+            .series
+            .iter()
+            .filter(|s| s[0] >= tc.duration_s - 5.0)
+            .collect();
+        let drift_true = match (tail.first(), tail.last()) {
+            (Some(a), Some(b)) if b[0] > a[0] => (b[1] - a[1]) / (b[0] - a[0]),
+            _ => 0.0,
+        };
+        TrackRun {
+            strategy,
+            rms_offset_px: (h.sum_sq_px / h.n.max(1.0)).sqrt(),
+            peak_offset_px: h.peak_px,
+            drift_estimate_deg_s: if strategy == Strategy::Adaptive {
+                h.theta[1].to_degrees()
+            } else {
+                0.0
+            },
+            drift_true_deg_s: drift_true,
+            diverged: s.diverged,
+            series: h.series,
+        }
+    };
+    let adaptive = one(Strategy::Adaptive);
+    let servo = one(Strategy::Servo);
+    let improvement_pct = if servo.rms_offset_px > 0.0 {
+        (1.0 - adaptive.rms_offset_px / servo.rms_offset_px) * 100.0
+    } else {
+        0.0
+    };
+    Ok(TrackReport {
+        adaptive,
+        servo,
+        deg_per_px: tc.vfov_deg / tc.height_px,
+        improvement_pct,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn adaptive_tracking_beats_the_servo_and_estimates_the_drift() -> Result<(), Error> {
+        let mut cfg = GimbalConfig::default();
+        cfg.sim.duration_s = 20.0;
+        let tc = TrackConfig {
+            duration_s: 20.0,
+            wave_m: 0.0,
+            drift_walk_mps_rt_s: 0.0,
+            ..TrackConfig::default()
+        };
+        let r = track(&cfg, &tc)?;
+        assert!(r.adaptive.diverged.is_none() && r.servo.diverged.is_none());
+        // Constant drift: d/dt atan(h/D) = v D / (D^2 + h^2).
+        let h_end = tc.height_above_canopy_m + tc.drift_mps * tc.duration_s;
+        let want =
+            (tc.drift_mps * tc.standoff_m / (tc.standoff_m.powi(2) + h_end.powi(2))).to_degrees();
+        assert!(
+            (r.adaptive.drift_estimate_deg_s / want - 1.0).abs() < 0.2,
+            "drift estimate {} vs {want}",
+            r.adaptive.drift_estimate_deg_s
+        );
+        assert!(r.adaptive.rms_offset_px < r.servo.rms_offset_px, "{r:?}");
+        assert!(
+            r.adaptive.rms_offset_px < 1.5,
+            "{}",
+            r.adaptive.rms_offset_px
+        );
+        Ok(())
+    }
+}
