@@ -143,6 +143,19 @@ pub struct SipConfig {
     /// [`Amplitude::UnitHeight`] applies the waveform the design assumes.
     #[serde(skip)]
     pub applied_amplitude: Amplitude,
+    /// Record every inner tick's controller input (quantised encoder readings) and
+    /// output (saturated voltage) in [`SipRun::io`], to replay them into another
+    /// implementation of the controller (the embedded one). Default false.
+    pub record_io: bool,
+}
+
+/// The controller's input and output at every inner tick of a run.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ControllerIo {
+    /// Quantised `[x_c, alpha]` readings [m, rad].
+    pub measurements: Vec<[f64; 2]>,
+    /// Saturated command [V].
+    pub commands: Vec<f64>,
 }
 
 impl Default for SipConfig {
@@ -168,6 +181,7 @@ impl Default for SipConfig {
             outer_r: OUTER_R,
             trace_decimation: 10,
             applied_amplitude: Amplitude::UnitArea,
+            record_io: false,
         }
     }
 }
@@ -188,6 +202,9 @@ pub struct SipRun {
     /// Decimated time series.
     #[serde(skip)]
     pub trace: Trace,
+    /// Controller input/output per inner tick when [`SipConfig::record_io`] is set.
+    #[serde(skip)]
+    pub io: Option<ControllerIo>,
 }
 
 /// Upright test threshold [rad].
@@ -275,6 +292,7 @@ pub fn simulate(cfg: &SipConfig) -> Result<SipRun, Error> {
     let mut segments = Vec::new();
     let mut upright = true;
     let mut wk = 0.0;
+    let mut io = cfg.record_io.then(ControllerIo::default);
     for seg in 0..=outer.len() {
         x_series.clear();
         u_series.clear();
@@ -303,6 +321,10 @@ pub fn simulate(cfg: &SipConfig) -> Result<SipRun, Error> {
                 None => 0.0,
             };
             let u = saturate(v + w, cfg.voltage_limit_v);
+            if let Some(io) = io.as_mut() {
+                io.measurements.push([xm, am]);
+                io.commands.push(u);
+            }
             for _ in 0..cfg.plant_substeps {
                 plant.step(p, cfg.friction, u, h);
             }
@@ -345,6 +367,7 @@ pub fn simulate(cfg: &SipConfig) -> Result<SipRun, Error> {
         best_reduction_pct: if best.is_finite() { best } else { 0.0 },
         stayed_upright: upright,
         trace,
+        io,
     })
 }
 
