@@ -11,6 +11,8 @@ use crate::Error;
 
 /// Relative tolerance under which leading polynomial coefficients count as zero.
 pub(crate) const POLY_TRIM_REL_TOL: f64 = 1e-10;
+/// Gain drop that defines the bandwidth, in dB.
+const BANDWIDTH_DROP_DB: f64 = -3.0;
 /// Convergence tolerance of the Schur iteration used for eigenvalues.
 const SCHUR_EPS: f64 = 1e-14;
 /// Iteration cap of the Schur iteration (0 would mean "no cap" in nalgebra).
@@ -334,6 +336,49 @@ impl TransferFunction {
         poly_eval_c(&self.num, s) / poly_eval_c(&self.den, s)
     }
 
+    /// The -3 dB bandwidth in rad/s: the first frequency at which `|G(j w)|` falls
+    /// below `|G(0)| 10^(-3/20)` (MATLAB's `bandwidth` and python-control's
+    /// definition: exactly 3 dB, not the half-power 1/sqrt(2)).
+    ///
+    /// None for a discrete system, a zero or infinite DC gain, or when the gain
+    /// never drops that low below `1e6` times the largest pole/zero magnitude.
+    pub fn bandwidth_rad_s(&self) -> Option<f64> {
+        if self.timebase != Timebase::Continuous {
+            return None;
+        }
+        let dc = self.eval(Complex64::new(0.0, 0.0)).norm();
+        if !(dc.is_finite() && dc > 0.0) {
+            return None;
+        }
+        let level = dc * 10f64.powf(BANDWIDTH_DROP_DB / 20.0);
+        let scale = self
+            .poles()
+            .ok()?
+            .iter()
+            .chain(self.zeros().ok()?.iter())
+            .fold(1.0_f64, |m, z| m.max(z.norm()));
+        let below = |w: f64| self.eval(Complex64::new(0.0, w)).norm() < level;
+        // Log scan (a notch can dip below the level between grid points only if it
+        // is narrower than 0.1 % in frequency), then bisection.
+        let (lo, hi) = (1e-6 * scale, 1e6 * scale);
+        let steps = 12_000;
+        let ratio = (hi / lo).powf(1.0 / steps as f64);
+        let mut prev = lo;
+        for k in 1..=steps {
+            let w = lo * ratio.powi(k);
+            if below(w) {
+                let (mut a, mut b) = (prev, w);
+                while b - a > 1e-12 * b {
+                    let m = 0.5 * (a + b);
+                    if below(m) { b = m } else { a = m }
+                }
+                return Some(b);
+            }
+            prev = w;
+        }
+        None
+    }
+
     /// Controllable canonical state-space realisation (python-control's `tf2ss` form).
     ///
     /// # Errors
@@ -516,6 +561,23 @@ mod tests {
         let ss = tf.to_ss()?;
         assert_relative_eq!(ss.d[(0, 0)], 2.0);
         assert_relative_eq!(ss.c[(0, 0)], 1.0 - 6.0);
+        Ok(())
+    }
+
+    #[test]
+    fn bandwidth_of_example_2_is_1_227_hz() -> Result<(), Error> {
+        // Section 2.2.2: "the bandwidth of system (2.17) is 1.227 Hz".
+        let g = TransferFunction::new(vec![-6.0, 6.0], vec![1.0, 5.0, 6.0])?;
+        let bw_hz = g.bandwidth_rad_s().unwrap_or(f64::NAN) / std::f64::consts::TAU;
+        assert_relative_eq!(bw_hz, 1.227, epsilon = 5e-4);
+        // First-order lag a/(s+a): a sqrt(10^0.3 - 1) (= a to 0.2 %).
+        let lag = TransferFunction::new(vec![3.0], vec![1.0, 3.0])?;
+        let expected = 3.0 * (10f64.powf(0.3) - 1.0).sqrt();
+        assert_relative_eq!(
+            lag.bandwidth_rad_s().unwrap_or(f64::NAN),
+            expected,
+            epsilon = 1e-9
+        );
         Ok(())
     }
 

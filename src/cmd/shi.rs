@@ -326,7 +326,15 @@ pub fn run_shi(args: ShiArgs) -> anyhow::Result<ExitCode> {
                 _ => sys,
             };
             let z = zeros::transmission_zeros(&sys)?;
+            let bandwidth_hz = match (sys.timebase, sys.inputs(), sys.outputs()) {
+                (Timebase::Continuous, 1, 1) => sys
+                    .to_tf(0, 0)?
+                    .bandwidth_rad_s()
+                    .map(|w| w / std::f64::consts::TAU),
+                _ => None,
+            };
             print_json(&json!({
+                "bandwidth_hz": bandwidth_hz,
                 "timebase": match sys.timebase { Timebase::Continuous => "continuous", Timebase::Discrete { .. } => "discrete" },
                 "zeros": complex_json(&z),
                 "zeros_abs": z.iter().map(|z| z.norm()).collect::<Vec<_>>(),
