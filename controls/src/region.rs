@@ -163,13 +163,18 @@ pub enum Oracle {
     Modal(ModalPlant),
     /// Exact discretisation + Rosenbrock zeros.
     Reference(StateSpace),
+    /// A single-input, multi-output plant: feasible when the DT transfer function
+    /// of *every* output is minimum phase (the common area of Fig. 3.6).
+    AllOutputs(Vec<Oracle>),
 }
 
 impl Oracle {
-    /// Builds the oracle for a continuous, SISO, asymptotically stable plant.
+    /// Builds the oracle for a continuous, single-input, asymptotically stable
+    /// plant. With several outputs a point is feasible when every output's DT
+    /// transfer function is minimum phase.
     ///
     /// # Errors
-    /// [`Error::WrongTimebase`], [`Error::DimensionMismatch`] (not SISO),
+    /// [`Error::WrongTimebase`], [`Error::DimensionMismatch`] (several inputs),
     /// [`Error::UnstablePlant`] (the study's feasible regions are for stable plants).
     pub fn new(sys: &StateSpace, method: Method) -> Result<Self, Error> {
         if sys.timebase != Timebase::Continuous {
@@ -177,16 +182,21 @@ impl Oracle {
                 what: "feasible regions need a continuous-time plant".into(),
             });
         }
-        if sys.inputs() != 1 || sys.outputs() != 1 {
+        if sys.inputs() != 1 {
             return Err(Error::DimensionMismatch {
                 what: format!(
-                    "feasible regions need a SISO plant (pick one output with --output), got {} inputs and {} outputs",
-                    sys.inputs(),
-                    sys.outputs()
+                    "feasible regions need a single-input plant, got {} inputs",
+                    sys.inputs()
                 ),
             });
         }
         sys.require_stable("the feasible-region analysis")?;
+        if sys.outputs() > 1 {
+            let each = (0..sys.outputs())
+                .map(|k| Self::new(&sys.select_output(k)?, method))
+                .collect::<Result<Vec<_>, Error>>()?;
+            return Ok(Self::AllOutputs(each));
+        }
         match method {
             Method::Reference => Ok(Self::Reference(sys.clone())),
             Method::Auto => match ModalPlant::new(sys) {
@@ -202,6 +212,7 @@ impl Oracle {
     pub fn is_feasible(&self, hold: Hold, duty: f64, period_s: f64) -> bool {
         match self {
             Self::Modal(m) => m.period(period_s).is_feasible(hold, duty),
+            Self::AllOutputs(each) => each.iter().all(|o| o.is_feasible(hold, duty, period_s)),
             Self::Reference(sys) => shi_c2d(sys, hold, period_s, duty, Amplitude::UnitHeight)
                 .and_then(|dt| is_minimum_phase(&dt))
                 .unwrap_or(false),
@@ -225,6 +236,15 @@ impl Oracle {
             Self::Modal(m) => {
                 let ctx = m.period(period_s);
                 duties.iter().map(|&p| ctx.is_feasible(hold, p)).collect()
+            }
+            Self::AllOutputs(each) => {
+                let mut col = vec![true; duties.len()];
+                for o in each {
+                    for (c, f) in col.iter_mut().zip(o.column(hold, duties, period_s)) {
+                        *c &= f;
+                    }
+                }
+                col
             }
             Self::Reference(_) => duties
                 .iter()
@@ -810,6 +830,32 @@ mod tests {
             let v = smallest(EXAMPLE_2, hold, 0.01)?.unwrap_or(f64::NAN);
             assert!((v - 0.397).abs() < 2e-3, "{hold}: {v}");
         }
+        Ok(())
+    }
+
+    #[test]
+    fn multi_output_region_is_the_intersection() -> Result<(), Error> {
+        // Outputs: example 2's numerator on one row, a minimum-phase one on the other.
+        let a = parse_tf(EXAMPLE_2)?.to_ss()?;
+        let mut c = nalgebra::DMatrix::zeros(2, 2);
+        c.row_mut(0).copy_from(&a.c.row(0));
+        c[(1, 0)] = 1.0; // x1 alone: no finite zero.
+        let two = StateSpace::new(a.a.clone(), a.b.clone(), c, nalgebra::DMatrix::zeros(2, 1))?;
+        let grid = (Grid::new(0.1, 1.0, 10), Grid::new(0.1, 3.0, 30));
+        let both = feasible_region(&two, &RegionConfig::new(Hold::Ftshi, grid.0, grid.1))?;
+        let mut expected = vec![vec![true; 30]; 10];
+        for k in 0..2 {
+            let r = feasible_region(
+                &two.select_output(k)?,
+                &RegionConfig::new(Hold::Ftshi, grid.0, grid.1),
+            )?;
+            for (e, row) in expected.iter_mut().zip(&r.feasible) {
+                for (x, f) in e.iter_mut().zip(row) {
+                    *x &= *f;
+                }
+            }
+        }
+        assert_eq!(both.feasible, expected);
         Ok(())
     }
 }
