@@ -32,7 +32,10 @@ fn golden(name: &str, got: &str) {
         return;
     }
     let want = read(&path);
-    assert!(want == got, "{name} differs from its golden file (REGENERATE=1 rewrites it)");
+    assert!(
+        want == got,
+        "{name} differs from its golden file (REGENERATE=1 rewrites it)"
+    );
 }
 
 /// Default flight model of the sample ORCHARD.toml (FORMATS.md section 6 values).
@@ -89,7 +92,13 @@ fn time_from_waypoints(text: &str) -> f64 {
 fn coverage_plan_files_and_constraints() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("plan");
-    run_ok(&["route", "plan", sample_orchard().to_str().unwrap_or(""), "--out", out.to_str().unwrap_or("")]);
+    run_ok(&[
+        "route",
+        "plan",
+        sample_orchard().to_str().unwrap_or(""),
+        "--out",
+        out.to_str().unwrap_or(""),
+    ]);
     let s = json(&out.join("summary.json"));
     let sorties = s["sorties"].as_array().expect("sorties");
     assert!(!sorties.is_empty());
@@ -101,21 +110,43 @@ fn coverage_plan_files_and_constraints() {
         let n = i + 1;
         assert_eq!(so["index"], n);
         for ext in ["plan", "waypoints", "litchi.csv", "kml"] {
-            assert!(out.join(format!("sortie-{n}.{ext}")).is_file(), "sortie-{n}.{ext}");
+            assert!(
+                out.join(format!("sortie-{n}.{ext}")).is_file(),
+                "sortie-{n}.{ext}"
+            );
         }
         let t = so["flight_time_s"].as_f64().expect("time");
-        assert!(t + reserve <= battery, "sortie {n}: {t} s + reserve over {battery} s");
+        assert!(
+            t + reserve <= battery,
+            "sortie {n}: {t} s + reserve over {battery} s"
+        );
         assert!(so["battery_margin_s"].as_f64().expect("margin") >= 0.0);
         let from_file = time_from_waypoints(&read(&out.join(format!("sortie-{n}.waypoints"))));
-        assert!((from_file - t).abs() < 0.5, "sortie {n}: file says {from_file} s, summary {t} s");
-        rows.extend(so["rows"].as_array().expect("rows").iter().map(|r| r.as_str().unwrap_or("").to_string()));
+        assert!(
+            (from_file - t).abs() < 0.5,
+            "sortie {n}: file says {from_file} s, summary {t} s"
+        );
+        rows.extend(
+            so["rows"]
+                .as_array()
+                .expect("rows")
+                .iter()
+                .map(|r| r.as_str().unwrap_or("").to_string()),
+        );
         let litchi = read(&out.join(format!("sortie-{n}.litchi.csv")));
         assert!(litchi.lines().count() - 1 <= 99);
     }
     rows.sort();
     assert_eq!(rows, ["A", "B", "C", "D", "E", "F", "G", "H"]);
     assert!(out.join("map.svg").is_file() && out.join("map.png").is_file());
-    for name in ["summary.json", "sortie-1.plan", "sortie-1.waypoints", "sortie-1.litchi.csv", "sortie-1.kml", "route.geojson"] {
+    for name in [
+        "summary.json",
+        "sortie-1.plan",
+        "sortie-1.waypoints",
+        "sortie-1.litchi.csv",
+        "sortie-1.kml",
+        "route.geojson",
+    ] {
         golden(&format!("coverage-{name}"), &read(&out.join(name)));
     }
 }
@@ -124,10 +155,18 @@ fn coverage_plan_files_and_constraints() {
 fn litchi_header_is_the_real_one() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("p");
-    run_ok(&["route", "plan", sample_orchard().to_str().unwrap_or(""), "--out", out.to_str().unwrap_or("")]);
+    run_ok(&[
+        "route",
+        "plan",
+        sample_orchard().to_str().unwrap_or(""),
+        "--out",
+        out.to_str().unwrap_or(""),
+    ]);
     let text = read(&out.join("sortie-1.litchi.csv"));
     let header = text.lines().next().unwrap_or("");
-    let mut want = String::from("latitude,longitude,altitude(m),heading(deg),curvesize(m),rotationdir,gimbalmode,gimbalpitchangle");
+    let mut want = String::from(
+        "latitude,longitude,altitude(m),heading(deg),curvesize(m),rotationdir,gimbalmode,gimbalpitchangle",
+    );
     for i in 1..=15 {
         want += &format!(",actiontype{i},actionparam{i}");
     }
@@ -142,7 +181,13 @@ fn litchi_header_is_the_real_one() {
 fn qgc_plan_structure() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("p");
-    run_ok(&["route", "plan", sample_orchard().to_str().unwrap_or(""), "--out", out.to_str().unwrap_or("")]);
+    run_ok(&[
+        "route",
+        "plan",
+        sample_orchard().to_str().unwrap_or(""),
+        "--out",
+        out.to_str().unwrap_or(""),
+    ]);
     let p = json(&out.join("sortie-1.plan"));
     assert_eq!(p["fileType"], "Plan");
     assert_eq!(p["version"], 1);
@@ -152,7 +197,10 @@ fn qgc_plan_structure() {
     assert_eq!(m["plannedHomePosition"][0], 42.873);
     assert_eq!(m["plannedHomePosition"][1], -85.258);
     let items = m["items"].as_array().expect("items");
-    let cmds: Vec<u64> = items.iter().map(|i| i["command"].as_u64().unwrap_or(0)).collect();
+    let cmds: Vec<u64> = items
+        .iter()
+        .map(|i| i["command"].as_u64().unwrap_or(0))
+        .collect();
     assert_eq!(cmds.first(), Some(&22));
     assert_eq!(cmds.last(), Some(&20));
     for c in [16, 178, 205, 2500, 2501] {
@@ -175,28 +223,62 @@ fn qgc_plan_structure() {
 fn bad_input_fails_with_one_line() {
     let dir = tempfile::tempdir().expect("tempdir");
     let typo = dir.path().join("typo.toml");
-    std::fs::write(&typo, read(&sample_orchard()).replace("row_spacing_ft", "row_spacng_ft")).expect("write");
-    let o = run(&["route", "plan", typo.to_str().unwrap_or(""), "--out", dir.path().join("x").to_str().unwrap_or("")]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success());
-    assert!(err.contains("row_spacng_ft") && !err.contains("panicked"), "{err}");
+    std::fs::write(
+        &typo,
+        read(&sample_orchard()).replace("row_spacing_ft", "row_spacng_ft"),
+    )
+    .expect("write");
     let o = run(&[
-        "route", "plan", sample_orchard().to_str().unwrap_or(""), "--out", dir.path().join("y").to_str().unwrap_or(""),
-        "--wind-mps", "12",
+        "route",
+        "plan",
+        typo.to_str().unwrap_or(""),
+        "--out",
+        dir.path().join("x").to_str().unwrap_or(""),
     ]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("wind") && err.lines().count() == 1, "{err}");
+    assert!(!o.status.success());
+    assert!(
+        err.contains("row_spacng_ft") && !err.contains("panicked"),
+        "{err}"
+    );
+    let o = run(&[
+        "route",
+        "plan",
+        sample_orchard().to_str().unwrap_or(""),
+        "--out",
+        dir.path().join("y").to_str().unwrap_or(""),
+        "--wind-mps",
+        "12",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("wind") && err.lines().count() == 1,
+        "{err}"
+    );
     let alarms = dir.path().join("alarms.csv");
     std::fs::write(&alarms, "row,section,status,score\nZ,1,low_flow,0.9\n").expect("write");
     let o = run(&[
-        "route", "plan", sample_orchard().to_str().unwrap_or(""), "--out", dir.path().join("z").to_str().unwrap_or(""),
-        "--alarms", alarms.to_str().unwrap_or(""),
+        "route",
+        "plan",
+        sample_orchard().to_str().unwrap_or(""),
+        "--out",
+        dir.path().join("z").to_str().unwrap_or(""),
+        "--alarms",
+        alarms.to_str().unwrap_or(""),
     ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("\"Z\""), "{err}");
     let flow = dir.path().join("flow.csv");
     std::fs::write(&flow, "time_s,row,section\n1,A,1\n").expect("write");
-    let o = run(&["inline", "detect", flow.to_str().unwrap_or(""), "--baseline", flow.to_str().unwrap_or(""), "--out", alarms.to_str().unwrap_or("")]);
+    let o = run(&[
+        "inline",
+        "detect",
+        flow.to_str().unwrap_or(""),
+        "--baseline",
+        flow.to_str().unwrap_or(""),
+        "--out",
+        alarms.to_str().unwrap_or(""),
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("voltage_v"), "{err}");
 }
@@ -205,7 +287,15 @@ fn bad_input_fails_with_one_line() {
 fn windy_plan_warns_and_keeps_the_battery() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("w");
-    let o = run(&["route", "plan", sample_orchard().to_str().unwrap_or(""), "--out", out.to_str().unwrap_or(""), "--wind-mps", "8"]);
+    let o = run(&[
+        "route",
+        "plan",
+        sample_orchard().to_str().unwrap_or(""),
+        "--out",
+        out.to_str().unwrap_or(""),
+        "--wind-mps",
+        "8",
+    ]);
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("stable-video"));
     let s = json(&out.join("summary.json"));
@@ -224,9 +314,36 @@ fn alarms_feed_a_targeted_plan() {
     let dir = tempfile::tempdir().expect("tempdir");
     let d = |n: &str| dir.path().join(n).to_str().unwrap_or("").to_string();
     let orchard = sample_orchard();
-    run_ok(&["inline", "simulate", "--orchard", orchard.to_str().unwrap_or(""), "--seed", "31", "--plug-prob", "0.1", "--out", &d("sim")]);
-    run_ok(&["inline", "detect", &d("sim/flow.csv"), "--baseline", &d("sim/healthy.csv"), "--out", &d("alarms.csv")]);
-    run_ok(&["route", "plan", orchard.to_str().unwrap_or(""), "--out", &d("t"), "--alarms", &d("alarms.csv")]);
+    run_ok(&[
+        "inline",
+        "simulate",
+        "--orchard",
+        orchard.to_str().unwrap_or(""),
+        "--seed",
+        "31",
+        "--plug-prob",
+        "0.1",
+        "--out",
+        &d("sim"),
+    ]);
+    run_ok(&[
+        "inline",
+        "detect",
+        &d("sim/flow.csv"),
+        "--baseline",
+        &d("sim/healthy.csv"),
+        "--out",
+        &d("alarms.csv"),
+    ]);
+    run_ok(&[
+        "route",
+        "plan",
+        orchard.to_str().unwrap_or(""),
+        "--out",
+        &d("t"),
+        "--alarms",
+        &d("alarms.csv"),
+    ]);
     let alarms = read(&dir.path().join("alarms.csv"));
     let mut flagged: Vec<String> = alarms
         .lines()
@@ -259,7 +376,14 @@ fn alarms_feed_a_targeted_plan() {
                 .lines()
                 .find(|a| a.starts_with(&format!("{},{},", f[0], f[1])))
                 .expect("alarm line");
-            assert!(line.split(',').nth(5).unwrap_or("").split(' ').any(|e| e == f[4]), "{line} vs {l}");
+            assert!(
+                line.split(',')
+                    .nth(5)
+                    .unwrap_or("")
+                    .split(' ')
+                    .any(|e| e == f[4]),
+                "{line} vs {l}"
+            );
         }
     }
 }
@@ -269,9 +393,36 @@ fn alarms_feed_a_targeted_plan() {
 fn inline_eval_meets_targets() {
     let dir = tempfile::tempdir().expect("tempdir");
     let d = |n: &str| dir.path().join(n).to_str().unwrap_or("").to_string();
-    run_ok(&["inline", "simulate", "--rows", "30", "--sections", "13", "--seed", "86420", "--out", &d("s")]);
-    run_ok(&["inline", "detect", &d("s/flow.csv"), "--baseline", &d("s/healthy.csv"), "--out", &d("a.csv")]);
-    let v: Value = serde_json::from_str(&run_ok(&["inline", "eval", &d("a.csv"), "--truth", &d("s/truth.csv"), "--json"])).expect("json");
+    run_ok(&[
+        "inline",
+        "simulate",
+        "--rows",
+        "30",
+        "--sections",
+        "13",
+        "--seed",
+        "86420",
+        "--out",
+        &d("s"),
+    ]);
+    run_ok(&[
+        "inline",
+        "detect",
+        &d("s/flow.csv"),
+        "--baseline",
+        &d("s/healthy.csv"),
+        "--out",
+        &d("a.csv"),
+    ]);
+    let v: Value = serde_json::from_str(&run_ok(&[
+        "inline",
+        "eval",
+        &d("a.csv"),
+        "--truth",
+        &d("s/truth.csv"),
+        "--json",
+    ]))
+    .expect("json");
     assert!(v["plug_recall"].as_f64().unwrap_or(0.0) >= 0.95, "{v}");
     assert!(v["gusher_recall"].as_f64().unwrap_or(0.0) >= 0.95, "{v}");
     assert!(v["false_alarm_rate"].as_f64().unwrap_or(1.0) <= 0.02, "{v}");

@@ -60,7 +60,9 @@ pub enum Error {
         max_mps: f64,
     },
     /// One leg (a row or a section) cannot be flown within one battery, even alone.
-    #[error("{leg} needs {needed_s:.0} s of flight, more than one battery allows ({budget_s:.0} s usable)")]
+    #[error(
+        "{leg} needs {needed_s:.0} s of flight, more than one battery allows ({budget_s:.0} s usable)"
+    )]
     LegTooLong {
         /// Row or section id.
         leg: String,

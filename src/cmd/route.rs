@@ -137,11 +137,16 @@ fn remove_stale(out: &Path, sorties: usize) -> anyhow::Result<()> {
     };
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        let Some(rest) = name.strip_prefix("sortie-") else { continue };
-        let Some((num, ext)) = rest.split_once('.') else { continue };
+        let Some(rest) = name.strip_prefix("sortie-") else {
+            continue;
+        };
+        let Some((num, ext)) = rest.split_once('.') else {
+            continue;
+        };
         let known = ["plan", "waypoints", "litchi.csv", "kml"].contains(&ext);
         if known && num.parse::<usize>().is_ok_and(|n| n > sorties) {
-            std::fs::remove_file(e.path()).with_context(|| format!("removing stale {}", e.path().display()))?;
+            std::fs::remove_file(e.path())
+                .with_context(|| format!("removing stale {}", e.path().display()))?;
         }
     }
     Ok(())
@@ -181,12 +186,18 @@ pub fn run_route(args: RouteArgs) -> anyhow::Result<ExitCode> {
         let with = |ext: &str| PathBuf::from(format!("{}.{ext}", base.display()));
         write_atomic(&with("plan"), export::qgc_plan(&plan, s).as_bytes())?;
         write_atomic(&with("waypoints"), export::qgc_wpl(&plan, s).as_bytes())?;
-        write_atomic(&with("litchi.csv"), export::litchi_csv(&plan, s)?.as_bytes())?;
+        write_atomic(
+            &with("litchi.csv"),
+            export::litchi_csv(&plan, s)?.as_bytes(),
+        )?;
         write_atomic(&with("kml"), export::kml(&plan, s).as_bytes())?;
         pb.inc(1);
     }
     remove_stale(&out, plan.sorties.len())?;
-    write_atomic(&out.join("route.geojson"), export::geojson(&plan, &o).as_bytes())?;
+    write_atomic(
+        &out.join("route.geojson"),
+        export::geojson(&plan, &o).as_bytes(),
+    )?;
     let summary = export::summary(&plan);
     let text = serde_json::to_string_pretty(&summary).context("serialising summary.json")? + "\n";
     write_atomic(&out.join("summary.json"), text.as_bytes())?;
@@ -256,7 +267,10 @@ pub fn run_inline(args: InlineArgs) -> anyhow::Result<ExitCode> {
                     .map(|r| (r.id.clone(), r.sections))
                     .collect(),
                 None => {
-                    anyhow::ensure!(rows >= 1 && sections >= 1, "--rows and --sections must be >= 1");
+                    anyhow::ensure!(
+                        rows >= 1 && sections >= 1,
+                        "--rows and --sections must be >= 1"
+                    );
                     route::model::row_ids("A", rows)
                         .into_iter()
                         .map(|r| (r, sections))
@@ -272,10 +286,23 @@ pub fn run_inline(args: InlineArgs) -> anyhow::Result<ExitCode> {
             };
             let inst = inline::Installation::new(layout, &cfg, seed);
             let sim = inline::simulate(&inst, &cfg, &faults, seed)?;
-            write_atomic(&out.join("healthy.csv"), csvio::write_flow_csv(&sim.healthy).as_bytes())?;
-            write_atomic(&out.join("flow.csv"), csvio::write_flow_csv(&sim.flow).as_bytes())?;
-            write_atomic(&out.join("truth.csv"), csvio::write_truth_csv(&sim.truth).as_bytes())?;
-            let faulty = sim.truth.iter().filter(|t| t.fault != inline::Fault::None).count();
+            write_atomic(
+                &out.join("healthy.csv"),
+                csvio::write_flow_csv(&sim.healthy).as_bytes(),
+            )?;
+            write_atomic(
+                &out.join("flow.csv"),
+                csvio::write_flow_csv(&sim.flow).as_bytes(),
+            )?;
+            write_atomic(
+                &out.join("truth.csv"),
+                csvio::write_truth_csv(&sim.truth).as_bytes(),
+            )?;
+            let faulty = sim
+                .truth
+                .iter()
+                .filter(|t| t.fault != inline::Fault::None)
+                .count();
             println!(
                 "{} sections ({faulty} faulty), {} + {} samples -> {}",
                 sim.truth.len(),
@@ -322,7 +349,11 @@ pub fn run_inline(args: InlineArgs) -> anyhow::Result<ExitCode> {
                 );
             }
         }
-        InlineCommand::Eval { alarms, truth, json } => {
+        InlineCommand::Eval {
+            alarms,
+            truth,
+            json,
+        } => {
             let a = csvio::read_alarms_csv(&read(&alarms)?, &alarms.display().to_string())?;
             let t = csvio::read_truth_csv(&read(&truth)?, &truth.display().to_string())?;
             let s = inline::evaluate(&a, &t);

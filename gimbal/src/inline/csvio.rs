@@ -45,18 +45,22 @@ fn columns(
 }
 
 fn reader(text: &str) -> csv::Reader<&[u8]> {
-    csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(text.as_bytes())
+    csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes())
 }
 
-fn field<'a>(rec: &'a csv::StringRecord, i: Option<usize>) -> &'a str {
+fn field(rec: &csv::StringRecord, i: Option<usize>) -> &str {
     i.and_then(|i| rec.get(i)).unwrap_or("")
 }
 
 fn parse_section(s: &str, line: usize, file: &str) -> Result<u32, Error> {
-    s.parse::<u32>()
-        .ok()
-        .filter(|&k| k >= 1)
-        .ok_or_else(|| perr(file, format!("line {line}: section {s:?} is not a number >= 1")))
+    s.parse::<u32>().ok().filter(|&k| k >= 1).ok_or_else(|| {
+        perr(
+            file,
+            format!("line {line}: section {s:?} is not a number >= 1"),
+        )
+    })
 }
 
 /// Reads `FLOW.csv`: `time_s,row,section,voltage_v`.
@@ -66,7 +70,12 @@ fn parse_section(s: &str, line: usize, file: &str) -> Result<u32, Error> {
 pub fn read_flow_csv(text: &str, file: &str) -> Result<Vec<FlowSample>, Error> {
     let mut rd = reader(text);
     let header = rd.headers().map_err(|e| perr(file, e.to_string()))?.clone();
-    let c = columns(&header, &["time_s", "row", "section", "voltage_v"], &[], file)?;
+    let c = columns(
+        &header,
+        &["time_s", "row", "section", "voltage_v"],
+        &[],
+        file,
+    )?;
     let mut out = Vec::new();
     for (n, rec) in rd.records().enumerate() {
         let line = n + 2;
@@ -76,7 +85,15 @@ pub fn read_flow_csv(text: &str, file: &str) -> Result<Vec<FlowSample>, Error> {
                 .parse::<f64>()
                 .ok()
                 .filter(|x| x.is_finite())
-                .ok_or_else(|| perr(file, format!("line {line}: {name} {:?} is not a number", field(&rec, c[i]))))
+                .ok_or_else(|| {
+                    perr(
+                        file,
+                        format!(
+                            "line {line}: {name} {:?} is not a number",
+                            field(&rec, c[i])
+                        ),
+                    )
+                })
         };
         let row = field(&rec, c[1]);
         if row.is_empty() {
@@ -142,7 +159,10 @@ pub fn read_alarms_csv(text: &str, file: &str) -> Result<Vec<Alarm>, Error> {
         }
         let st = field(&rec, c[2]);
         let status = Status::parse(st).ok_or_else(|| {
-            perr(file, format!("line {line}: status {st:?} is not ok|low_flow|high_flow|no_signal"))
+            perr(
+                file,
+                format!("line {line}: status {st:?} is not ok|low_flow|high_flow|no_signal"),
+            )
         })?;
         let sc = field(&rec, c[3]);
         let score = sc
@@ -178,7 +198,9 @@ pub fn write_truth_csv(truth: &[SectionTruth]) -> String {
             t.row,
             t.section,
             t.emitter.clone().unwrap_or_default(),
-            t.emitter_in_manifold.map(|e| e.to_string()).unwrap_or_default(),
+            t.emitter_in_manifold
+                .map(|e| e.to_string())
+                .unwrap_or_default(),
             t.flow_ratio
         );
     }
@@ -194,7 +216,15 @@ pub fn read_truth_csv(text: &str, file: &str) -> Result<Vec<SectionTruth>, Error
     let header = rd.headers().map_err(|e| perr(file, e.to_string()))?.clone();
     let c = columns(
         &header,
-        &["row", "section", "status", "fault", "emitter", "emitter_in_manifold", "flow_ratio"],
+        &[
+            "row",
+            "section",
+            "status",
+            "fault",
+            "emitter",
+            "emitter_in_manifold",
+            "flow_ratio",
+        ],
         &[],
         file,
     )?;
@@ -229,8 +259,20 @@ mod tests {
     #[test]
     fn alarms_round_trip_and_unknown_column() -> Result<(), Error> {
         let a = vec![
-            Alarm { row: "A".into(), section: 3, status: Status::LowFlow, score: 0.97, flow_change_pct: Some(-11.2) },
-            Alarm { row: "B".into(), section: 1, status: Status::NoSignal, score: 1.0, flow_change_pct: None },
+            Alarm {
+                row: "A".into(),
+                section: 3,
+                status: Status::LowFlow,
+                score: 0.97,
+                flow_change_pct: Some(-11.2),
+            },
+            Alarm {
+                row: "B".into(),
+                section: 1,
+                status: Status::NoSignal,
+                score: 1.0,
+                flow_change_pct: None,
+            },
         ];
         let text = write_alarms_csv(&a);
         assert!(text.starts_with("row,section,status,score,"));
@@ -239,19 +281,33 @@ mod tests {
         let minimal = "row,section,status,score\nA,2,high_flow,0.9\n";
         assert_eq!(read_alarms_csv(minimal, "a")?.len(), 1);
         let bad = "row,section,status,score,colour\nA,2,ok,0.9,red\n";
-        let e = read_alarms_csv(bad, "a").err().map(|e| e.to_string()).unwrap_or_default();
+        let e = read_alarms_csv(bad, "a")
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
         assert!(e.contains("colour"), "{e}");
         let bad = "row,section,status,score\nA,2,clogged,0.9\n";
-        let e = read_alarms_csv(bad, "a").err().map(|e| e.to_string()).unwrap_or_default();
+        let e = read_alarms_csv(bad, "a")
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
         assert!(e.contains("line 2") && e.contains("clogged"), "{e}");
         Ok(())
     }
 
     #[test]
     fn flow_round_trip() -> Result<(), Error> {
-        let s = vec![FlowSample { time_s: 8.2, row: "A".into(), section: 1, voltage_v: 4.125 }];
+        let s = vec![FlowSample {
+            time_s: 8.2,
+            row: "A".into(),
+            section: 1,
+            voltage_v: 4.125,
+        }];
         assert_eq!(read_flow_csv(&write_flow_csv(&s), "f")?, s);
-        let e = read_flow_csv("time_s,row,section,voltage_v\n1,A,0,3\n", "f").err().map(|e| e.to_string()).unwrap_or_default();
+        let e = read_flow_csv("time_s,row,section,voltage_v\n1,A,0,3\n", "f")
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
         assert!(e.contains("section"), "{e}");
         Ok(())
     }

@@ -155,7 +155,9 @@ fn group(samples: &[FlowSample], rows: &mut Vec<String>) -> Groups {
                 rows.len() - 1
             }
         };
-        g.entry((ri, s.section)).or_default().push((s.time_s, s.voltage_v));
+        g.entry((ri, s.section))
+            .or_default()
+            .push((s.time_s, s.voltage_v));
     }
     for v in g.values_mut() {
         v.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -174,7 +176,11 @@ fn phi(z: f64) -> f64 {
 ///
 /// # Errors
 /// [`Error::InvalidConfig`] when `threshold` is not positive.
-pub fn detect(flow: &[FlowSample], baseline: &[FlowSample], cfg: &DetectConfig) -> Result<Vec<Alarm>, Error> {
+pub fn detect(
+    flow: &[FlowSample],
+    baseline: &[FlowSample],
+    cfg: &DetectConfig,
+) -> Result<Vec<Alarm>, Error> {
     if !(cfg.threshold > 0.0 && cfg.threshold.is_finite()) {
         return Err(Error::InvalidConfig {
             field: "threshold".into(),
@@ -207,8 +213,16 @@ pub fn detect(flow: &[FlowSample], baseline: &[FlowSample], cfg: &DetectConfig) 
     let global = (median(&mut all_l.clone()), median(&mut all_d.clone()));
     let mut row_med = vec![global; rows.len()];
     for (ri, m) in row_med.iter_mut().enumerate() {
-        let mut l: Vec<f64> = raw.iter().filter(|(k, _)| k.0 == ri).map(|(_, x)| x.0).collect();
-        let mut d: Vec<f64> = raw.iter().filter(|(k, _)| k.0 == ri).map(|(_, x)| x.1).collect();
+        let mut l: Vec<f64> = raw
+            .iter()
+            .filter(|(k, _)| k.0 == ri)
+            .map(|(_, x)| x.0)
+            .collect();
+        let mut d: Vec<f64> = raw
+            .iter()
+            .filter(|(k, _)| k.0 == ri)
+            .map(|(_, x)| x.1)
+            .collect();
         if l.len() >= cfg.min_row_sections {
             *m = (median(&mut l), median(&mut d));
         }
@@ -261,8 +275,8 @@ pub fn detect(flow: &[FlowSample], baseline: &[FlowSample], cfg: &DetectConfig) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::inline::sim::{Fault, FaultConfig, Installation, SprayConfig, simulate};
     use crate::inline::eval::evaluate;
+    use crate::inline::sim::{Fault, FaultConfig, Installation, SprayConfig, simulate};
 
     #[test]
     fn features_of_a_clean_box() -> Result<(), Error> {
@@ -277,7 +291,12 @@ mod tests {
     fn identical_sprays_raise_no_alarm() -> Result<(), Error> {
         let cfg = SprayConfig::default();
         let inst = Installation::new(vec![("A".into(), 13), ("B".into(), 13)], &cfg, 9);
-        let none = FaultConfig { plug_prob: 0.0, gusher_prob: 0.0, dead_prob: 0.0, ..FaultConfig::default() };
+        let none = FaultConfig {
+            plug_prob: 0.0,
+            gusher_prob: 0.0,
+            dead_prob: 0.0,
+            ..FaultConfig::default()
+        };
         let sim = simulate(&inst, &cfg, &none, 10)?;
         let alarms = detect(&sim.healthy, &sim.healthy, &DetectConfig::default())?;
         assert_eq!(alarms.len(), 26);
@@ -291,7 +310,10 @@ mod tests {
     #[test]
     fn meets_targets_on_fresh_seeds() -> Result<(), Error> {
         let cfg = SprayConfig::default();
-        let rows: Vec<(String, u32)> = crate::route::model::row_ids("A", 20).into_iter().map(|r| (r, 13)).collect();
+        let rows: Vec<(String, u32)> = crate::route::model::row_ids("A", 20)
+            .into_iter()
+            .map(|r| (r, 13))
+            .collect();
         let mut total = crate::inline::eval::Scores::default();
         for seed in [7_301u64, 7_302, 7_303, 7_304] {
             let inst = Installation::new(rows.clone(), &cfg, seed);

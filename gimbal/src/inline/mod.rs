@@ -17,4 +17,6 @@ pub mod sim;
 
 pub use detect::{Alarm, DetectConfig, Status, detect};
 pub use eval::{Scores, evaluate};
-pub use sim::{Fault, FaultConfig, FlowSample, Installation, SectionTruth, Simulation, SprayConfig, simulate};
+pub use sim::{
+    Fault, FaultConfig, FlowSample, Installation, SectionTruth, Simulation, SprayConfig, simulate,
+};

@@ -218,11 +218,19 @@ impl Installation {
         let mut normal = |sd: f64| Normal::new(0.0, sd).map_or(0.0, |n| n.sample(&mut rng));
         let volume = rows
             .iter()
-            .map(|(_, n)| (0..*n).map(|_| cfg.section_volume_gal * (1.0 + normal(cfg.volume_spread)).max(0.5)).collect())
+            .map(|(_, n)| {
+                (0..*n)
+                    .map(|_| cfg.section_volume_gal * (1.0 + normal(cfg.volume_spread)).max(0.5))
+                    .collect()
+            })
             .collect();
         let gain = rows
             .iter()
-            .map(|(_, n)| (0..*n).map(|_| (1.0 + normal(cfg.gain_spread)).max(0.5)).collect())
+            .map(|(_, n)| {
+                (0..*n)
+                    .map(|_| (1.0 + normal(cfg.gain_spread)).max(0.5))
+                    .collect()
+            })
             .collect();
         Self {
             rows,
@@ -250,16 +258,21 @@ fn spray(
     rng: &mut ChaCha8Rng,
 ) -> Vec<FlowSample> {
     let dt = 1.0 / cfg.sample_hz;
-    let q_nom = f64::from(MANIFOLDS_PER_SECTION * EMITTERS_PER_MANIFOLD) * cfg.emitter_flow_gph / 3600.0;
+    let q_nom =
+        f64::from(MANIFOLDS_PER_SECTION * EMITTERS_PER_MANIFOLD) * cfg.emitter_flow_gph / 3600.0;
     let noise = Normal::new(0.0, cfg.noise_v).ok();
     let mut out = Vec::new();
     let mut t_row = 0.0;
     // Dropout bursts are shared by every transmitter (radio interference).
     let mut burst_until = f64::NEG_INFINITY;
     for (ri, (row, _)) in inst.rows.iter().enumerate() {
-        let p_air = cfg.air_line_psi * (1.0 + cfg.pressure_variation * (rng.random::<f64>() * 2.0 - 1.0));
+        let p_air =
+            cfg.air_line_psi * (1.0 + cfg.pressure_variation * (rng.random::<f64>() * 2.0 - 1.0));
         let mut t = t_row + cfg.air_fill_s;
-        let row_span: f64 = runs[ri].iter().map(|s| s.volume / q_nom + cfg.valve_switch_s).sum();
+        let row_span: f64 = runs[ri]
+            .iter()
+            .map(|s| s.volume / q_nom + cfg.valve_switch_s)
+            .sum();
         for (si, s) in runs[ri].iter().enumerate() {
             let t_open = t;
             let mut left = s.volume;
@@ -268,8 +281,12 @@ fn spray(
             let mut tt = t_open;
             let mut next_sample = (t_open / dt).ceil() * dt;
             while left > 0.0 {
-                let p = p_air - (p_air - cfg.valve_open_psi) * (-(tt - t_open) / cfg.pressure_tau_s).exp();
-                let frac = ((p - cfg.stop_drip_close_psi) / (cfg.air_line_psi - cfg.stop_drip_close_psi)).max(0.0).sqrt();
+                let p = p_air
+                    - (p_air - cfg.valve_open_psi) * (-(tt - t_open) / cfg.pressure_tau_s).exp();
+                let frac = ((p - cfg.stop_drip_close_psi)
+                    / (cfg.air_line_psi - cfg.stop_drip_close_psi))
+                    .max(0.0)
+                    .sqrt();
                 let q = q_nom * frac * s.flow_mult;
                 left -= q * h;
                 tt += h;
@@ -282,7 +299,10 @@ fn spray(
                     let lost = s.dead || ts < burst_until || rng.random::<f64>() < cfg.dropout_prob;
                     let g = s.gain * (1.0 + s.drift * (ts - t_row) / row_span.max(1.0));
                     let ratio = q / q_nom;
-                    let v = g * cfg.volts_nominal * ((ratio - cfg.start_flow_fraction) / (1.0 - cfg.start_flow_fraction)).max(0.0);
+                    let v = g
+                        * cfg.volts_nominal
+                        * ((ratio - cfg.start_flow_fraction) / (1.0 - cfg.start_flow_fraction))
+                            .max(0.0);
                     let v = (v + noise.map_or(0.0, |n| n.sample(rng))).clamp(0.0, cfg.volts_max);
                     if !lost && v >= cfg.transmit_min_v {
                         out.push(FlowSample {
@@ -376,7 +396,9 @@ pub fn simulate(
             let (fault, mult) = if u < faults.plug_prob {
                 (Fault::Plug, (emitters - 1.0) / emitters)
             } else if u < faults.plug_prob + faults.gusher_prob {
-                let f = rng.random_range(faults.gusher_factor.0..=faults.gusher_factor.1.max(faults.gusher_factor.0));
+                let f = rng.random_range(
+                    faults.gusher_factor.0..=faults.gusher_factor.1.max(faults.gusher_factor.0),
+                );
                 (Fault::Gusher, (emitters - 1.0 + f) / emitters)
             } else if u < faults.plug_prob + faults.gusher_prob + faults.dead_prob {
                 (Fault::DeadSensor, 1.0)
@@ -432,7 +454,17 @@ mod tests {
             ..SprayConfig::default()
         };
         let inst = Installation::new(vec![("A".into(), 4)], &cfg, 1);
-        let sim = simulate(&inst, &cfg, &FaultConfig { plug_prob: 0.0, gusher_prob: 0.0, dead_prob: 0.0, ..FaultConfig::default() }, 2)?;
+        let sim = simulate(
+            &inst,
+            &cfg,
+            &FaultConfig {
+                plug_prob: 0.0,
+                gusher_prob: 0.0,
+                dead_prob: 0.0,
+                ..FaultConfig::default()
+            },
+            2,
+        )?;
         let q_nom = 9.0 * 8.7 / 3600.0;
         for k in 1..=4 {
             let s: Vec<&FlowSample> = sim.healthy.iter().filter(|s| s.section == k).collect();
@@ -440,7 +472,10 @@ mod tests {
             // Spray lasts V / Q plus the slower start while the pressure rises:
             // the flow deficit integrates to about tau x (1 - mean start fraction).
             let ideal = 0.6 / q_nom;
-            assert!(dur > ideal && dur < ideal + 2.0 * 1.5, "section {k}: {dur} s vs {ideal} s");
+            assert!(
+                dur > ideal && dur < ideal + 2.0 * 1.5,
+                "section {k}: {dur} s vs {ideal} s"
+            );
             let plateau = s[s.len() / 2].voltage_v;
             let g = inst.gain[0][(k - 1) as usize];
             approx::assert_relative_eq!(plateau, (g * 8.0).min(12.5), max_relative = 0.02);
@@ -454,7 +489,11 @@ mod tests {
         let inst = Installation::new(vec![("A".into(), 60)], &cfg, 3);
         let sim = simulate(&inst, &cfg, &FaultConfig::default(), 4)?;
         let dur = |v: &[FlowSample], k: u32| {
-            let s: Vec<f64> = v.iter().filter(|s| s.section == k).map(|s| s.time_s).collect();
+            let s: Vec<f64> = v
+                .iter()
+                .filter(|s| s.section == k)
+                .map(|s| s.time_s)
+                .collect();
             s.last().copied().unwrap_or(0.0) - s.first().copied().unwrap_or(0.0)
         };
         for t in &sim.truth {

@@ -182,8 +182,7 @@ impl OrchardConfig {
         let cfg: OrchardConfig = toml::from_str(text).map_err(|e| Error::Parse {
             file: file.to_string(),
             message: e.message().trim().to_string()
-                + &e
-                    .span()
+                + &e.span()
                     .map(|s| format!(" (at line {})", line_of(text, s.start)))
                     .unwrap_or_default(),
         })?;
@@ -254,7 +253,10 @@ impl OrchardConfig {
                 return bad(&format!("block {}: tree_spacing_ft", b.id), "must be > 0");
             }
             if b.trees_per_section == 0 {
-                return bad(&format!("block {}: trees_per_section", b.id), "must be >= 1");
+                return bad(
+                    &format!("block {}: trees_per_section", b.id),
+                    "must be >= 1",
+                );
             }
             if b.row_prefix.is_empty() {
                 return bad(&format!("block {}: row_prefix", b.id), "must not be empty");

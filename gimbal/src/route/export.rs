@@ -117,7 +117,12 @@ pub fn waypoints(plan: &Plan, sortie: &Sortie) -> Vec<Waypoint> {
             format!("{}-{lo}..{}-{hi}", leg.row, leg.row)
         };
         for (xy, action, speed, what) in [
-            (leg.entry, VideoAction::Start, fm.inspect_speed_ft_s, "start"),
+            (
+                leg.entry,
+                VideoAction::Start,
+                fm.inspect_speed_ft_s,
+                "start",
+            ),
             (leg.exit, VideoAction::Stop, fm.transit_speed_ft_s, "end"),
         ] {
             let p = plan.frame.to_latlon(xy);
@@ -282,15 +287,22 @@ pub fn read_qgc_plan(text: &str) -> Result<(LatLon, Vec<MissionItem>), Error> {
         return Err(e("mission.version is not 2"));
     }
     let home = LatLon {
-        lat: m["plannedHomePosition"][0].as_f64().ok_or_else(|| e("no home"))?,
-        lon: m["plannedHomePosition"][1].as_f64().ok_or_else(|| e("no home"))?,
+        lat: m["plannedHomePosition"][0]
+            .as_f64()
+            .ok_or_else(|| e("no home"))?,
+        lon: m["plannedHomePosition"][1]
+            .as_f64()
+            .ok_or_else(|| e("no home"))?,
     };
     let mut out = Vec::new();
     for it in m["items"].as_array().ok_or_else(|| e("no mission.items"))? {
         if it["type"] != "SimpleItem" {
             return Err(e("only SimpleItems are supported"));
         }
-        let p = it["params"].as_array().filter(|p| p.len() == 7).ok_or_else(|| e("params must have 7 entries"))?;
+        let p = it["params"]
+            .as_array()
+            .filter(|p| p.len() == 7)
+            .ok_or_else(|| e("params must have 7 entries"))?;
         let mut params = [0.0; 7];
         for (d, s) in params.iter_mut().zip(p) {
             *d = s.as_f64().unwrap_or(f64::NAN);
@@ -333,20 +345,31 @@ pub fn qgc_wpl(plan: &Plan, sortie: &Sortie) -> String {
 pub fn read_qgc_wpl(text: &str) -> Result<(LatLon, Vec<MissionItem>), Error> {
     let mut lines = text.lines();
     if lines.next().map(str::trim) != Some("QGC WPL 110") {
-        return Err(parse_err(".waypoints", "first line is not \"QGC WPL 110\"".into()));
+        return Err(parse_err(
+            ".waypoints",
+            "first line is not \"QGC WPL 110\"".into(),
+        ));
     }
     let mut home = None;
     let mut items = Vec::new();
     for (n, line) in lines.enumerate() {
         let f: Vec<&str> = line.split('\t').collect();
-        let bad = || parse_err(".waypoints", format!("line {}: expected 12 tab-separated fields", n + 2));
+        let bad = || {
+            parse_err(
+                ".waypoints",
+                format!("line {}: expected 12 tab-separated fields", n + 2),
+            )
+        };
         if f.len() != 12 {
             return Err(bad());
         }
         let num = |i: usize| f[i].parse::<f64>().map_err(|_| bad());
         let index = num(0)? as usize;
         if index != n {
-            return Err(parse_err(".waypoints", format!("line {}: index {index}, expected {n}", n + 2)));
+            return Err(parse_err(
+                ".waypoints",
+                format!("line {}: index {index}, expected {n}", n + 2),
+            ));
         }
         let mut params = [0.0; 7];
         for (k, p) in params.iter_mut().enumerate() {
@@ -366,7 +389,10 @@ pub fn read_qgc_wpl(text: &str) -> Result<(LatLon, Vec<MissionItem>), Error> {
             items.push(item);
         }
     }
-    Ok((home.ok_or_else(|| parse_err(".waypoints", "no home row".into()))?, items))
+    Ok((
+        home.ok_or_else(|| parse_err(".waypoints", "no home row".into()))?,
+        items,
+    ))
 }
 
 /// The Litchi Mission Hub CSV header (15 action pairs).
@@ -506,7 +532,13 @@ pub fn read_litchi_csv(text: &str) -> Result<Vec<LitchiWaypoint>, Error> {
         let num = |i: usize| {
             rec.get(i)
                 .and_then(|s| s.parse::<f64>().ok())
-                .ok_or_else(|| e(format!("line {}: column {} is not a number", n + 2, header[i])))
+                .ok_or_else(|| {
+                    e(format!(
+                        "line {}: column {} is not a number",
+                        n + 2,
+                        header[i]
+                    ))
+                })
         };
         out.push(LitchiWaypoint {
             pos: LatLon {
@@ -536,8 +568,14 @@ pub fn kml(plan: &Plan, sortie: &Sortie) -> String {
     let alt_m = round(plan.flight.altitude_ft * M_PER_FT, 3);
     let wps = waypoints(plan, sortie);
     let h = plan.home;
-    let mut path = vec![format!("{},{},0", h.lon, h.lat), format!("{},{},{alt_m}", h.lon, h.lat)];
-    path.extend(wps.iter().map(|w| format!("{},{},{alt_m}", w.pos.lon, w.pos.lat)));
+    let mut path = vec![
+        format!("{},{},0", h.lon, h.lat),
+        format!("{},{},{alt_m}", h.lon, h.lat),
+    ];
+    path.extend(
+        wps.iter()
+            .map(|w| format!("{},{},{alt_m}", w.pos.lon, w.pos.lat)),
+    );
     path.push(format!("{},{},{alt_m}", h.lon, h.lat));
     path.push(format!("{},{},0", h.lon, h.lat));
     let mut s = String::from(
@@ -619,9 +657,13 @@ pub fn geojson(plan: &Plan, orchard: &Orchard) -> String {
         }));
         if plan.mode == crate::route::plan::PlanMode::Targeted {
             for l in &s.legs {
-                let Some(ri) = orchard.row_index(&l.row) else { continue };
+                let Some(ri) = orchard.row_index(&l.row) else {
+                    continue;
+                };
                 for &k in &l.sections {
-                    let Some((a, b)) = orchard.rows[ri].section_span(k) else { continue };
+                    let Some((a, b)) = orchard.rows[ri].section_span(k) else {
+                        continue;
+                    };
                     features.push(json!({
                         "type": "Feature",
                         "properties": {"kind": "section", "id": crate::route::model::section_id(&l.row, k),
@@ -694,7 +736,10 @@ mod tests {
             row: r.into(),
             section: k,
         });
-        Ok(vec![plan_coverage(&o, 0.0)?, plan_targeted(&o, &flags, 4.0)?])
+        Ok(vec![
+            plan_coverage(&o, 0.0)?,
+            plan_targeted(&o, &flags, 4.0)?,
+        ])
     }
 
     #[test]
@@ -706,17 +751,26 @@ mod tests {
                 let want = mission_items(&p, s);
                 assert_eq!(items, want);
                 assert_eq!(items[0].command, mav_cmd::NAV_TAKEOFF);
-                assert_eq!(items.last().map(|i| i.command), Some(mav_cmd::NAV_RETURN_TO_LAUNCH));
-                let wps: Vec<&MissionItem> =
-                    items.iter().filter(|i| i.command == mav_cmd::NAV_WAYPOINT).collect();
+                assert_eq!(
+                    items.last().map(|i| i.command),
+                    Some(mav_cmd::NAV_RETURN_TO_LAUNCH)
+                );
+                let wps: Vec<&MissionItem> = items
+                    .iter()
+                    .filter(|i| i.command == mav_cmd::NAV_WAYPOINT)
+                    .collect();
                 assert_eq!(wps.len(), 2 * s.legs.len());
                 // Waypoints are where the legs are, to better than 1 cm.
                 for (w, ww) in wps.iter().zip(waypoints(&p, s)) {
-                    let xy = p.frame.to_xy(LatLon { lat: w.params[4], lon: w.params[5] });
+                    let xy = p.frame.to_xy(LatLon {
+                        lat: w.params[4],
+                        lon: w.params[5],
+                    });
                     assert!(xy.dist(ww.xy) < 0.03);
                     assert_eq!(w.frame, FRAME_GLOBAL_RELATIVE_ALT);
                 }
-                let v: Value = serde_json::from_str(&qgc_plan(&p, s)).map_err(|e| Error::Plot(e.to_string()))?;
+                let v: Value = serde_json::from_str(&qgc_plan(&p, s))
+                    .map_err(|e| Error::Plot(e.to_string()))?;
                 assert_eq!(v["mission"]["firmwareType"], 12);
                 assert_eq!(v["groundStation"], "QGroundControl");
             }
@@ -775,12 +829,21 @@ mod tests {
                     assert_eq!((t[0], t[1]), (w.pos.lon, w.pos.lat));
                 }
             }
-            let g: Value = serde_json::from_str(&geojson(&p, &o)).map_err(|e| Error::Plot(e.to_string()))?;
+            let g: Value =
+                serde_json::from_str(&geojson(&p, &o)).map_err(|e| Error::Plot(e.to_string()))?;
             let f = g["features"].as_array().cloned().unwrap_or_default();
             let first_row = &f[0]["geometry"]["coordinates"][0];
             // [lon, lat] order: longitude first (about -85), latitude second (about 42.9).
-            assert_relative_eq!(first_row[0].as_f64().unwrap_or(0.0), -85.2590, epsilon = 1e-7);
-            assert_relative_eq!(first_row[1].as_f64().unwrap_or(0.0), 42.8735, epsilon = 1e-7);
+            assert_relative_eq!(
+                first_row[0].as_f64().unwrap_or(0.0),
+                -85.2590,
+                epsilon = 1e-7
+            );
+            assert_relative_eq!(
+                first_row[1].as_f64().unwrap_or(0.0),
+                42.8735,
+                epsilon = 1e-7
+            );
         }
         Ok(())
     }

@@ -25,7 +25,9 @@ const SIZE_PX: (u32, u32) = (1000, 800);
 /// # Errors
 /// [`Error::Plot`] when drawing or writing fails.
 pub fn draw_map(plan: &Plan, orchard: &Orchard, path: &Path) -> Result<(), Error> {
-    let svg = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("svg"));
+    let svg = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("svg"));
     if svg {
         let root = SVGBackend::new(path, SIZE_PX).into_drawing_area();
         draw(plan, orchard, root)
@@ -59,7 +61,11 @@ fn draw<DB: DrawingBackend>(
     let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
     let aspect = f64::from(SIZE_PX.1) / f64::from(SIZE_PX.0);
     let (hx, hy) = (span / 2.0, span / 2.0 * aspect.max(0.5));
-    let (hx, hy) = if hy < span / 2.0 { (span / 2.0 / aspect, span / 2.0) } else { (hx, hy) };
+    let (hx, hy) = if hy < span / 2.0 {
+        (span / 2.0 / aspect, span / 2.0)
+    } else {
+        (hx, hy)
+    };
     let title = format!(
         "{} plan: {} sorties, wind {} m/s",
         match plan.mode {
@@ -85,7 +91,10 @@ fn draw<DB: DrawingBackend>(
         .map_err(|x| e(&x))?;
     chart
         .draw_series(orchard.rows.iter().map(|r| {
-            PathElement::new(vec![(r.start.x, r.start.y), (r.end.x, r.end.y)], RGBColor(190, 190, 190).stroke_width(2))
+            PathElement::new(
+                vec![(r.start.x, r.start.y), (r.end.x, r.end.y)],
+                RGBColor(190, 190, 190).stroke_width(2),
+            )
         }))
         .map_err(|x| e(&x))?;
     for s in &plan.sorties {
@@ -97,21 +106,35 @@ fn draw<DB: DrawingBackend>(
         }
         path.push((0.0, 0.0));
         chart
-            .draw_series(std::iter::once(PathElement::new(path, c.mix(0.5).stroke_width(1))))
+            .draw_series(std::iter::once(PathElement::new(
+                path,
+                c.mix(0.5).stroke_width(1),
+            )))
             .map_err(|x| e(&x))?
             .label(format!("sortie {} ({:.0} s)", s.index, s.flight_time_s))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
         chart
             .draw_series(s.legs.iter().map(|l| {
-                PathElement::new(vec![(l.entry.x, l.entry.y), (l.exit.x, l.exit.y)], c.stroke_width(4))
+                PathElement::new(
+                    vec![(l.entry.x, l.entry.y), (l.exit.x, l.exit.y)],
+                    c.stroke_width(4),
+                )
             }))
             .map_err(|x| e(&x))?;
         chart
-            .draw_series(s.legs.iter().map(|l| Circle::new((l.entry.x, l.entry.y), 4, c.filled())))
+            .draw_series(
+                s.legs
+                    .iter()
+                    .map(|l| Circle::new((l.entry.x, l.entry.y), 4, c.filled())),
+            )
             .map_err(|x| e(&x))?;
     }
     chart
-        .draw_series(std::iter::once(TriangleMarker::new((0.0, 0.0), 9, RED.filled())))
+        .draw_series(std::iter::once(TriangleMarker::new(
+            (0.0, 0.0),
+            9,
+            RED.filled(),
+        )))
         .map_err(|x| e(&x))?
         .label("home")
         .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, RED.filled()));

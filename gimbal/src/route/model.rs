@@ -185,7 +185,7 @@ impl Orchard {
             let section_length_ft = b.tree_spacing_ft * f64::from(b.trees_per_section);
             for (id, (start, end)) in lines {
                 let len = start.dist(end);
-                if !(len > 1.0) {
+                if len.is_nan() || len <= 1.0 {
                     return Err(Error::InvalidConfig {
                         field: format!("block {}: row {id}", b.id),
                         reason: format!("row is {len:.2} ft long; its two ends must differ"),
@@ -221,11 +221,14 @@ impl Orchard {
     }
 }
 
+/// A row id and its two ends.
+type RowLine = (String, (Xy, Xy));
+
 fn block_lines(
     b: &BlockConfig,
     frame: &LocalFrame,
     base_dir: &Path,
-) -> Result<Vec<(String, (Xy, Xy))>, Error> {
+) -> Result<Vec<RowLine>, Error> {
     if let Some(path) = &b.rows_geojson {
         let full = base_dir.join(path);
         let text = std::fs::read_to_string(&full)?;
@@ -234,15 +237,11 @@ fn block_lines(
         return Ok(lines
             .into_iter()
             .zip(ids)
-            .map(|((id, a, z), auto)| {
-                (
-                    id.unwrap_or(auto),
-                    (frame.to_xy(a), frame.to_xy(z)),
-                )
-            })
+            .map(|((id, a, z), auto)| (id.unwrap_or(auto), (frame.to_xy(a), frame.to_xy(z))))
             .collect());
     }
-    let (Some(s), Some(e), Some(spacing), Some(n)) = (b.row_start, b.row_end, b.row_spacing_ft, b.rows)
+    let (Some(s), Some(e), Some(spacing), Some(n)) =
+        (b.row_start, b.row_end, b.row_spacing_ft, b.rows)
     else {
         return Err(Error::InvalidConfig {
             field: format!("block {}", b.id),
@@ -252,7 +251,7 @@ fn block_lines(
     let a = frame.to_xy(s);
     let z = frame.to_xy(e);
     let len = a.dist(z);
-    if !(len > 1.0) {
+    if len.is_nan() || len <= 1.0 {
         return Err(Error::InvalidConfig {
             field: format!("block {}: row_end", b.id),
             reason: "row_start and row_end are the same point".into(),

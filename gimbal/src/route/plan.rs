@@ -569,7 +569,11 @@ pub fn plan_coverage(orchard: &Orchard, wind_mps: f64) -> Result<Plan, Error> {
 ///
 /// # Errors
 /// [`Error::UnknownSection`] for a section the orchard lacks, plus those of [`plan_coverage`].
-pub fn plan_targeted(orchard: &Orchard, flagged: &[SectionRef], wind_mps: f64) -> Result<Plan, Error> {
+pub fn plan_targeted(
+    orchard: &Orchard,
+    flagged: &[SectionRef],
+    wind_mps: f64,
+) -> Result<Plan, Error> {
     let (fm, warnings) = FlightModel::new(&orchard.config, wind_mps)?;
     let segs = merge_sections(orchard, flagged)?;
     if segs.is_empty() {
@@ -589,7 +593,14 @@ pub fn plan_targeted(orchard: &Orchard, flagged: &[SectionRef], wind_mps: f64) -
     };
     let ordered: Vec<Seg> = order.iter().map(|&(i, _)| segs[i].clone()).collect();
     let runs = split(&fm, &ordered, false)?;
-    Ok(finish(orchard, fm, warnings, PlanMode::Targeted, method, runs))
+    Ok(finish(
+        orchard,
+        fm,
+        warnings,
+        PlanMode::Targeted,
+        method,
+        runs,
+    ))
 }
 
 /// Flagged sections grouped per row, adjacent ones merged into one leg.
@@ -669,8 +680,8 @@ fn held_karp(fm: &FlightModel, segs: &[Seg]) -> (Vec<(usize, bool)>, f64) {
                 let j = rest.trailing_zeros() as usize;
                 rest &= rest - 1;
                 let nm = mask | (1 << j);
-                for o in 0..2 {
-                    let c = cur + from.dist(ends[j][o].0);
+                for (o, end) in ends[j].iter().enumerate() {
+                    let c = cur + from.dist(end.0);
                     let idx = nm * states + 2 * j + o;
                     if c < dp[idx] {
                         dp[idx] = c;
@@ -743,7 +754,11 @@ fn heuristic_tour(segs: &[Seg]) -> (Vec<(usize, bool)>, f64) {
         }
         used[best.1] = true;
         t.push((best.1, best.2));
-        at = if best.2 { segs[best.1].a } else { segs[best.1].b };
+        at = if best.2 {
+            segs[best.1].a
+        } else {
+            segs[best.1].b
+        };
     }
     let ent = |s: (usize, bool)| if s.1 { segs[s.0].b } else { segs[s.0].a };
     let ext = |s: (usize, bool)| if s.1 { segs[s.0].a } else { segs[s.0].b };
@@ -833,7 +848,10 @@ mod tests {
     fn orchard(rows: usize, battery_min: f64) -> Result<Orchard, Error> {
         let text = include_str!("../../data/ORCHARD.toml")
             .replace("rows = 8", &format!("rows = {rows}"))
-            .replace("battery_min = 20.0", &format!("battery_min = {battery_min}"));
+            .replace(
+                "battery_min = 20.0",
+                &format!("battery_min = {battery_min}"),
+            );
         Orchard::new(OrchardConfig::from_toml(&text, "t")?, Path::new("."))
     }
 
@@ -849,7 +867,11 @@ mod tests {
         }
         t += at.dist(Xy::default()) / fm.transit_speed_ft_s;
         approx::assert_relative_eq!(t, s.flight_time_s, max_relative = 1e-9);
-        assert!(t + fm.reserve_s <= fm.battery_s + 1e-9, "sortie {} over battery", s.index);
+        assert!(
+            t + fm.reserve_s <= fm.battery_s + 1e-9,
+            "sortie {} over battery",
+            s.index
+        );
         assert!(s.battery_margin_s >= -1e-9);
     }
 
@@ -990,7 +1012,10 @@ mod tests {
             let p = plan_targeted(&o, &flags, 3.0)?;
             let mut got: Vec<String> = p.sorties.iter().flat_map(|s| s.section_ids()).collect();
             got.sort();
-            let mut want: Vec<String> = flags.iter().map(|f| section_id(&f.row, f.section)).collect();
+            let mut want: Vec<String> = flags
+                .iter()
+                .map(|f| section_id(&f.row, f.section))
+                .collect();
             want.sort();
             assert_eq!(got, want, "n = {n}");
             for s in &p.sorties {
@@ -1050,7 +1075,10 @@ mod tests {
         }
         let mean = gaps.iter().sum::<f64>() / gaps.len() as f64;
         let worst = gaps.iter().copied().fold(0.0, f64::max);
-        assert!(gaps.iter().all(|&g| g > -1e-9), "heuristic beat the exact tour");
+        assert!(
+            gaps.iter().all(|&g| g > -1e-9),
+            "heuristic beat the exact tour"
+        );
         assert!(mean < 0.03 && worst < 0.10, "mean {mean}, worst {worst}");
         Ok(())
     }
