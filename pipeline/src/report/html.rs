@@ -6,8 +6,8 @@ use std::fmt::Write as _;
 use base64::Engine as _;
 use orchard_datasets::formats::{Report, ReportRow, SprayPolarity, Status, Zone};
 
-use super::png::{Rgba, difference_rgba, downsample, grey_rgba, png_bytes};
 use super::RowImages;
+use super::png::{Rgba, difference_rgba, downsample, grey_rgba, png_bytes};
 use crate::Error;
 
 /// Height of one panorama strip on the page, CSS pixels.
@@ -231,7 +231,11 @@ fn polarity_text(p: SprayPolarity) -> &'static str {
 /// [`Error::Image`] if a panorama cannot be PNG-encoded.
 pub fn report_html(report: &Report, images: &[Option<RowImages>]) -> Result<String, Error> {
     let n_rows = report.rows.len();
-    let failed: Vec<&ReportRow> = report.rows.iter().filter(|r| r.emitters.is_empty()).collect();
+    let failed: Vec<&ReportRow> = report
+        .rows
+        .iter()
+        .filter(|r| r.emitters.is_empty())
+        .collect();
     let n_emitters: usize = report.rows.iter().map(|r| r.emitters.len()).sum();
     let faults: Vec<(&ReportRow, &orchard_datasets::formats::EmitterReport)> = report
         .rows
@@ -306,12 +310,21 @@ pub fn report_html(report: &Report, images: &[Option<RowImages>]) -> Result<Stri
     if !warnings.is_empty() {
         h.push_str("<h2>Warnings</h2>");
         for (row, w) in warnings {
-            let _ = write!(h, r#"<div class="warn">Row <b>{}</b>: {}</div>"#, esc(row), esc(w));
+            let _ = write!(
+                h,
+                r#"<div class="warn">Row <b>{}</b>: {}</div>"#,
+                esc(row),
+                esc(w)
+            );
         }
     }
     // Rows.
     for (i, row) in report.rows.iter().enumerate() {
-        let n_faults = row.emitters.iter().filter(|e| e.status != Status::Ok).count();
+        let n_faults = row
+            .emitters
+            .iter()
+            .filter(|e| e.status != Status::Ok)
+            .count();
         let _ = write!(
             h,
             r#"<section class="row" id="row-{}"><h2>Row {}</h2>"#,

@@ -158,7 +158,11 @@ pub fn report_csv(report: &Report) -> Result<String, Error> {
 ///
 /// # Errors
 /// [`Error::File`] / [`Error::Image`] / [`Error::Report`] naming the file that failed.
-pub fn write_report(dir: &Path, report: &Report, images: &[Option<RowImages>]) -> Result<(), Error> {
+pub fn write_report(
+    dir: &Path,
+    report: &Report,
+    images: &[Option<RowImages>],
+) -> Result<(), Error> {
     for (row, img) in report.rows.iter().zip(images) {
         let (Some(img), Some(pano)) = (img, &row.panorama) else {
             continue;

@@ -126,8 +126,11 @@ mod tests {
 
     #[test]
     fn downsample_averages_finite_values() {
-        let a = Array2::from_shape_vec((2, 4), vec![1.0, 3.0, f32::NAN, f32::NAN, 1.0, 3.0, 5.0, f32::NAN])
-            .expect("shape");
+        let a = Array2::from_shape_vec(
+            (2, 4),
+            vec![1.0, 3.0, f32::NAN, f32::NAN, 1.0, 3.0, 5.0, f32::NAN],
+        )
+        .expect("shape");
         let d = downsample(&a, 2);
         assert_eq!(d.dim(), (1, 2));
         assert_eq!(d[(0, 0)], 2.0);

@@ -1,0 +1,243 @@
+//! Classifier tests on panoramas sampled straight from the datasets' true
+//! temperature field, through a simulated automatic gain (an unknown affine
+//! grey mapping per run), sensor noise and a few pixels of misregistration.
+
+use super::*;
+use ndarray::Array2;
+use orchard_datasets::formats::{EmitterSpec, Palette};
+use orchard_datasets::scenario::Scenario;
+use orchard_datasets::scene::{Run, Scene};
+use rayon::prelude::*;
+
+/// A small deterministic generator (splitmix64) so the tests need no RNG crate.
+struct Rng64(u64);
+
+impl Rng64 {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in `lo..hi`.
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// Standard normal (Box-Muller).
+    fn normal(&mut self) -> f64 {
+        let u1 = self.range(1e-12, 1.0);
+        let u2 = self.range(0.0, 1.0);
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+/// Feet per pixel of the FLIR Vue Pro R 336 at 20 ft with a 45 degree field of view.
+const FT_PER_PX: f64 = 0.049_313;
+/// Height of the panorama's top row and its row count (12.6 ft of view).
+const TOP_FT: f64 = 12.3;
+const ROWS: usize = 256;
+/// Sensor noise, degrees F (NETD ~0.05 C), after stitching's averaging.
+const NOISE_F: f64 = 0.08;
+
+pub(crate) struct Sim {
+    pub scene: Scene,
+    pub inspection: Array2<f32>,
+    pub baseline: Array2<f32>,
+    pub clear: Array2<f32>,
+    pub x0_px: f64,
+    pub emitters: Vec<EmitterSpec>,
+}
+
+fn render(
+    scene: &Scene,
+    run: Run,
+    x0_ft: f64,
+    cols: usize,
+    shift: (f64, f64),
+    gain: f64,
+    offset: f64,
+    seed: u64,
+) -> Array2<f32> {
+    let data: Vec<f32> = (0..ROWS)
+        .into_par_iter()
+        .flat_map_iter(|y| {
+            let mut rng = Rng64(seed ^ (y as u64).wrapping_mul(0x9E37));
+            let h = TOP_FT - (y as f64 + shift.1) * FT_PER_PX;
+            (0..cols)
+                .map(|x| {
+                    let r = x0_ft + (x as f64 + shift.0) * FT_PER_PX;
+                    let t = scene.temperature_f(run, r, h) + NOISE_F * rng.normal();
+                    (gain * t + offset) as f32
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    Array2::from_shape_vec((ROWS, cols), data).expect("shape")
+}
+
+pub(crate) fn simulate(name: &str, seed: u64, length_ft: f64, palette: Palette) -> Sim {
+    let sc = Scenario::by_name(name).expect("scenario");
+    let scene = Scene::new(&sc, seed, length_ft).expect("scene");
+    let margin_ft = 6.0;
+    let x0_ft = -margin_ft;
+    let cols = ((length_ft + 2.0 * margin_ft) / FT_PER_PX) as usize;
+    let mut rng = Rng64(seed ^ 0xA6C);
+    let sign = if palette == Palette::WhiteHot {
+        1.0
+    } else {
+        -1.0
+    };
+    let mut run = |r: Run, shifted: bool| {
+        let gain = sign * rng.range(2.0, 8.0);
+        let offset = rng.range(-300.0, 300.0);
+        let shift = if shifted {
+            (rng.range(-2.0, 2.0), rng.range(-2.0, 2.0))
+        } else {
+            (0.0, 0.0)
+        };
+        render(&scene, r, x0_ft, cols, shift, gain, offset, rng.next_u64())
+    };
+    let inspection = run(Run::Inspection, false);
+    let baseline = run(Run::Baseline, true);
+    let clear = run(Run::Clear, true);
+    let emitters = scene
+        .emitters
+        .iter()
+        .map(|e| EmitterSpec {
+            id: e.id.clone(),
+            position_ft: e.position_ft,
+        })
+        .collect();
+    Sim {
+        scene,
+        inspection,
+        baseline,
+        clear,
+        x0_px: -x0_ft / FT_PER_PX,
+        emitters,
+    }
+}
+
+pub(crate) fn classify_sim(
+    sim: &Sim,
+    palette: Palette,
+) -> Result<(RowEffects, RowClassification), Error> {
+    let input = RowInput {
+        id: "A",
+        kind: sim.scene.emitter_kind,
+        emitters: &sim.emitters,
+        inspection: sim.inspection.view(),
+        baseline: sim.baseline.view(),
+        clear: Some(sim.clear.view()),
+        ft_per_px: FT_PER_PX,
+        x0_px: sim.x0_px,
+        palette,
+    };
+    let fx = row_effects(&input)?;
+    let c = classify_row(
+        &input,
+        &fx,
+        fx.polarity.polarity,
+        &ClassifierConfig::default(),
+    )?;
+    Ok((fx, c))
+}
+
+fn mistakes(sim: &Sim, c: &RowClassification) -> Vec<String> {
+    let mut out = Vec::new();
+    for ((t, r), f) in sim.scene.emitters.iter().zip(&c.emitters).zip(&c.features) {
+        if t.status != r.status || t.zone != r.zone {
+            out.push(format!(
+                "{}: truth {:?}/{:?} got {:?}/{:?} ({f:?})",
+                t.id, t.status, t.zone, r.status, r.zone
+            ));
+        }
+    }
+    out
+}
+
+#[test]
+#[ignore = "diagnostic printout for tuning"]
+fn print_features() -> Result<(), Error> {
+    for (name, seed, pal) in [
+        ("hadar-hot", 3, Palette::WhiteHot),
+        ("hadar-cold", 5, Palette::BlackHot),
+        ("spinner-cold", 3, Palette::WhiteHot),
+        ("spinner-hot", 4, Palette::WhiteHot),
+        ("clean", 2, Palette::WhiteHot),
+    ] {
+        let len = Scenario::by_name(name).expect("scenario").default_length_ft;
+        let sim = simulate(name, seed, len, pal);
+        let (fx, c) = classify_sim(&sim, pal)?;
+        println!(
+            "== {name} seed {seed}: polarity {:?} truth {:?} warnings {:?}",
+            fx.polarity,
+            sim.scene.spray_polarity(),
+            c.warnings
+        );
+        let hft = |y: f64| TOP_FT - y * FT_PER_PX;
+        println!(
+            "band top {:.2} ft bottom {:.2} ft",
+            hft(c.canopy_band_px.0),
+            hft(c.canopy_band_px.1)
+        );
+        for ((t, r), f) in sim.scene.emitters.iter().zip(&c.emitters).zip(&c.features) {
+            println!(
+                "{:>4} {:>12} {:>6} | {:>12} {:>6} {:.2} | up {:?} lo {:?} ex {:.2} @ {:.1} ft dx {:.2} ft",
+                t.id,
+                format!("{:?}", t.status),
+                format!("{:?}", t.zone.map(|z| z.as_str())),
+                format!("{:?}", r.status),
+                format!("{:?}", r.zone.map(|z| z.as_str())),
+                r.score,
+                f.remaining_upper.map(|v| (v * 100.0).round() / 100.0),
+                f.remaining_lower.map(|v| (v * 100.0).round() / 100.0),
+                f.excess_peak,
+                f.excess_height_ft,
+                (f.x_px - (sim.x0_px + t.position_ft / FT_PER_PX)) * FT_PER_PX,
+            );
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn hadar_hot_experiment_one_is_recovered() -> Result<(), Error> {
+    let sim = simulate("hadar-hot", 3, 78.0, Palette::WhiteHot);
+    let (fx, c) = classify_sim(&sim, Palette::WhiteHot)?;
+    assert_eq!(fx.polarity.polarity, SprayPolarity::Cooling);
+    let m = mistakes(&sim, &c);
+    assert!(m.is_empty(), "{m:#?}");
+    Ok(())
+}
+
+#[test]
+fn every_scenario_both_palettes_on_unseen_seeds() -> Result<(), Error> {
+    // Seeds other than the ones the thresholds were looked at with (3, 4, 5, 2).
+    for (name, seed, pal) in [
+        ("hadar-hot", 11, Palette::BlackHot),
+        ("hadar-cold", 12, Palette::WhiteHot),
+        ("spinner-cold", 13, Palette::BlackHot),
+        ("spinner-hot", 14, Palette::WhiteHot),
+        ("clean", 15, Palette::WhiteHot),
+    ] {
+        let len = Scenario::by_name(name).expect("scenario").default_length_ft;
+        let sim = simulate(name, seed, len, pal);
+        let (fx, c) = classify_sim(&sim, pal)?;
+        assert_eq!(fx.polarity.polarity, sim.scene.spray_polarity(), "{name}");
+        let m = mistakes(&sim, &c);
+        assert!(m.is_empty(), "{name} seed {seed}: {m:#?}");
+        assert_eq!(c.emitters.len(), sim.emitters.len());
+    }
+    Ok(())
+}
+
+#[test]
+fn mixed_long_row() -> Result<(), Error> {
+    let sim = simulate("mixed-long", 21, 300.0, Palette::WhiteHot);
+    let (_, c) = classify_sim(&sim, Palette::WhiteHot)?;
+    let m = mistakes(&sim, &c);
+    assert!(m.len() <= 1, "{m:#?}");
+    Ok(())
+}
