@@ -10,11 +10,12 @@
 //!
 //! The outer loop turns each measurement into a target elevation (camera
 //! pitch at exposure plus the measured offset) and runs a recursive
-//! least-squares estimator with forgetting on `target(t) = a + b t`: `b` is
-//! the online estimate of the drift rate. The pitch command is the
-//! estimate's prediction at the current time (which also compensates the
-//! image latency) and `b` is fed forward as a rate command. The baseline is
-//! a plain integrating visual servo on the same measurements.
+//! least-squares estimator with forgetting on `target(t) = a + b t`
+//! (re-centred on each sample's time): `b` is the online estimate of the
+//! drift rate. The adaptive loop is the integrating visual servo plus `b`
+//! fed forward (integrated into the pitch command and as a rate command),
+//! which removes the servo's ramp lag (latency plus integrator lag). The
+//! baseline is the same servo without the estimate.
 
 use std::collections::VecDeque;
 
@@ -56,7 +57,7 @@ pub struct TrackConfig {
     pub height_px: f64,
     /// Noise of the band-centre measurement, px RMS. Default 0.7.
     pub pixel_noise_px: f64,
-    /// RLS forgetting factor per frame. Default 0.97.
+    /// RLS forgetting factor per frame. Default 0.97 (a memory of about a second).
     pub forgetting: f64,
     /// Gain of the baseline integrating servo, per frame. Default 0.3.
     pub servo_gain: f64,
@@ -165,6 +166,7 @@ struct TrackHook<'a> {
     // RLS on target(t) = a + b t.
     theta: Vector2<f64>,
     p: Matrix2<f64>,
+    t_model: f64,
     cmd_pitch: f64,
     rate_ff: f64,
     cam_pitch: f64,
@@ -202,8 +204,10 @@ impl Hook for TrackHook<'_> {
             self.cmd_pitch = self.target;
             self.theta = Vector2::new(self.target, 0.0);
         }
-        if self.strategy == Strategy::Adaptive {
-            self.cmd_pitch = self.theta[0] + self.theta[1] * t;
+        if self.strategy == Strategy::Adaptive && t > 0.0 {
+            // Feed the estimated drift rate forward (integrated into the
+            // command and as a rate command); the image error corrects the rest.
+            self.cmd_pitch += self.theta[1] * self.dt;
             self.rate_ff = self.theta[1];
         }
         cmd.angles.y = self.cmd_pitch;
@@ -234,12 +238,20 @@ impl Hook for TrackHook<'_> {
             let z = cam_at_exp + px * dpp;
             match self.strategy {
                 Strategy::Adaptive => {
-                    let phi = Vector2::new(1.0, t_exp);
+                    // Re-centre the model on the new sample's time (keeps the
+                    // RLS well conditioned): a <- a + b dt, P <- F P F^T.
+                    let dt = t_exp - self.t_model;
+                    let f = Matrix2::new(1.0, dt, 0.0, 1.0);
+                    self.theta = f * self.theta;
+                    self.p = f * self.p * f.transpose();
+                    self.t_model = t_exp;
+                    let phi = Vector2::new(1.0, 0.0);
                     let lam = self.tc.forgetting;
                     let pphi = self.p * phi;
                     let k = pphi / (lam + phi.dot(&pphi));
                     self.theta += k * (z - phi.dot(&self.theta));
                     self.p = (self.p - k * pphi.transpose()) / lam;
+                    self.cmd_pitch += self.tc.servo_gain * px * dpp;
                 }
                 Strategy::Servo => {
                     self.cmd_pitch += self.tc.servo_gain * px * dpp;
@@ -338,6 +350,7 @@ pub fn track(cfg: &GimbalConfig, tc: &TrackConfig) -> Result<TrackReport, Error>
             rng: ChaCha8Rng::seed_from_u64(tc.seed ^ 0x1ab),
             theta: Vector2::zeros(),
             p: Matrix2::identity() * 1e3,
+            t_model: 0.0,
             cmd_pitch: 0.0,
             rate_ff: 0.0,
             cam_pitch: 0.0,
