@@ -481,6 +481,7 @@ fn sip_design(hold: Hold, period: f64, duty: f64, json: bool) -> anyhow::Result<
             "state": ["x_c", "alpha", "xdot_c", "alphadot"],
             "sign_convention": "u = -K x (the thesis prints -K)",
             "closed_loop_A": rows(&d.closed_loop.a),
+            "bandwidth_hz": {"cart": d.bandwidths_hz()[0], "angle": d.bandwidths_hz()[1]},
             "force_input_model": {"A": rows(&af), "B": rows(&bf)},
             "outer": {
                 "hold": hold.name(), "period_s": period, "duty": duty,
@@ -788,6 +789,7 @@ fn segway_design(
             "closed_loop_poles": complex_list(&d.inner.closed_loop_poles),
             "state": ["x", "xdot", "theta", "thetadot", "phi", "phidot"],
             "gain_rc": g_rc,
+            "bandwidth_hz": {"cart": d.bandwidths_hz()[0], "pitch": d.bandwidths_hz()[1]},
             "outer": {
                 "hold": "spshi", "period_s": period, "duty": duty, "gain_rd": g_rd,
                 "Kd": rows(&kd.gain),

@@ -54,6 +54,18 @@ pub struct SegwayDesign {
     pub closed_loop: StateSpace,
 }
 
+impl SegwayDesign {
+    /// −3 dB bandwidths [Hz] of the stabilised cart-displacement and pitch paths for a
+    /// common-mode input ([`crate::sim::bandwidth_hz`]).
+    pub fn bandwidths_hz(&self) -> [Option<f64>; 2] {
+        let b = DMatrix::from_fn(6, 1, |i, _| self.b[(i, 0)] + self.b[(i, 1)]);
+        std::array::from_fn(|k| {
+            let c = self.closed_loop.c.rows(k, 1).into_owned();
+            crate::sim::bandwidth_hz(&self.closed_loop.a, &b, &c)
+        })
+    }
+}
+
 /// Designs LQR_c on `model` with `R_c = g_rc I`.
 ///
 /// # Errors

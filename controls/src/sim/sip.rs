@@ -53,6 +53,17 @@ pub struct SipDesign {
     pub closed_loop: StateSpace,
 }
 
+impl SipDesign {
+    /// −3 dB bandwidths [Hz] of the stabilised plant's cart and angle paths
+    /// ([`crate::sim::bandwidth_hz`]).
+    pub fn bandwidths_hz(&self) -> [Option<f64>; 2] {
+        std::array::from_fn(|k| {
+            let c = self.closed_loop.c.rows(k, 1).into_owned();
+            crate::sim::bandwidth_hz(&self.closed_loop.a, &self.b, &c)
+        })
+    }
+}
+
 /// Designs the inner loop of section 3.3.1 for `params` with `Q = diag(q_diag)`, `R = r`.
 ///
 /// # Errors
@@ -674,6 +685,17 @@ mod tests {
             0.173,
             epsilon = 2e-3
         );
+        Ok(())
+    }
+
+    #[test]
+    fn stabilised_bandwidths() -> Result<(), Error> {
+        // Section 3.3.2: 0.29 Hz (cart); the printed 2.53 Hz for the angle is not
+        // reproduced by the -3 dB definition (3.19 Hz here, see REPRODUCTION.md).
+        let d = design(&SipParams::default(), INNER_Q_DIAG, INNER_R)?;
+        let [cart, angle] = d.bandwidths_hz();
+        assert_abs_diff_eq!(cart.unwrap_or(0.0), 0.29, epsilon = 5e-3);
+        assert_abs_diff_eq!(angle.unwrap_or(0.0), 3.19, epsilon = 1e-2);
         Ok(())
     }
 }
