@@ -185,7 +185,8 @@ pub fn care(
             let Some(x) = lyapunov(&acl, &rhs) else { break };
             let x = symmetrise(&x);
             let new_res = care_residual_norm(a, &g, q, &x);
-            if !(new_res < res) {
+            // Also stops on NaN.
+            if new_res.partial_cmp(&res) != Some(std::cmp::Ordering::Less) {
                 break;
             }
             s = x;
@@ -257,7 +258,8 @@ pub fn dare(
             let Some(x) = stein(&acl, &rhs) else { break };
             let x = symmetrise(&x);
             let new_res = dare_residual_norm(a, b, q, r, &x);
-            if !(new_res < res) {
+            // Also stops on NaN.
+            if new_res.partial_cmp(&res) != Some(std::cmp::Ordering::Less) {
                 break;
             }
             s = x;

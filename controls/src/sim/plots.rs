@@ -137,7 +137,8 @@ pub fn plot_tune(path: &Path, title: &str, cells: &[TuneCell]) -> Result<(), Err
     g_rcs.sort_by(f64::total_cmp);
     g_rcs.dedup();
     let finite = |v: f64| if v.is_finite() { v } else { f64::NAN };
-    let metrics: [(&str, fn(&Segment) -> f64); 4] = [
+    type Metric = (&'static str, fn(&Segment) -> f64);
+    let metrics: [Metric; 4] = [
         ("(a) |x_cart|avg [mm]", |s| s.x_abs_avg_mm),
         ("(b) |theta_p|avg [deg]", |s| s.angle_abs_avg_deg),
         ("(c) |u|avg [V]", |s| s.u_abs_avg_v),

@@ -236,7 +236,12 @@ fn check(cfg: &SegwayConfig) -> Result<(), Error> {
             cfg.period_s
         ));
     }
-    if !(cfg.cf_tau_s > 0.0) || !(cfg.voltage_limit_v > 0.0) || cfg.encoder_counts < 0.0 {
+    let positive = |v: f64| v > 0.0 && v.is_finite();
+    if !positive(cfg.cf_tau_s)
+        || !positive(cfg.voltage_limit_v)
+        || cfg.encoder_counts.is_nan()
+        || cfg.encoder_counts < 0.0
+    {
         return bad("filter constant, voltage limit and encoder counts must be positive".into());
     }
     Ok(())
@@ -332,8 +337,8 @@ impl<'a> Loop<'a> {
                 }
                 None => [0.0; 2],
             };
-            for m in 0..2 {
-                self.u[m] = saturate(-dot6(&self.k[m], &est) + w[m], cfg.voltage_limit_v);
+            for ((u, k), w) in self.u.iter_mut().zip(&self.k).zip(w) {
+                *u = saturate(-dot6(k, &est) + w, cfg.voltage_limit_v);
             }
             // Plant.
             for _ in 0..cfg.plant_substeps {

@@ -246,7 +246,7 @@ fn check_config(cfg: &SipConfig) -> Result<(), Error> {
             1.0 / cfg.inner_rate_hz
         ));
     }
-    if !(cfg.voltage_limit_v > 0.0) {
+    if !(cfg.voltage_limit_v.is_finite() && cfg.voltage_limit_v > 0.0) {
         return bad("voltage limit must be positive".into());
     }
     if !(cfg.velocity_cutoff_rad_s > 0.0 && cfg.velocity_cutoff_rad_s.is_finite()) {
