@@ -21,7 +21,7 @@ use crate::discretize::shi_c2d;
 use crate::hold::{Amplitude, Hold};
 use crate::lti::{StateSpace, Timebase};
 use crate::prbs::{Prbs, simulate_fine};
-use crate::sysid::{Experiment, default_q, qmarkov_cover, simulate_experiment};
+use crate::sysid::{Experiment, Feedthrough, default_q, qmarkov_cover_with, simulate_experiment};
 use crate::zeros::{is_stable_zero, transmission_zeros};
 
 /// Microfarads to farads.
@@ -175,7 +175,20 @@ fn identify(
         ..Experiment::default()
     };
     let data = simulate_experiment(sys, &exp)?;
-    qmarkov_cover(&data.u, &data.y, order, default_q(order), cfg.period_s)
+    // The hold-driven DT systems of a strictly proper plant are strictly proper.
+    let feedthrough = if sys.d.iter().all(|&v| v == 0.0) {
+        Feedthrough::Zero
+    } else {
+        Feedthrough::Estimate
+    };
+    qmarkov_cover_with(
+        &data.u,
+        &data.y,
+        order,
+        default_q(order),
+        cfg.period_s,
+        feedthrough,
+    )
 }
 
 /// Runs the study: every hold x duty x capacitance, plus the unfiltered cases.

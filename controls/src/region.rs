@@ -233,10 +233,7 @@ impl Oracle {
     /// A whole grid column (fixed period, every duty).
     fn column(&self, hold: Hold, duties: &[f64], period_s: f64) -> Vec<bool> {
         match self {
-            Self::Modal(m) => {
-                let ctx = m.period(period_s);
-                duties.iter().map(|&p| ctx.is_feasible(hold, p)).collect()
-            }
+            Self::Modal(m) => m.period(period_s).column(hold, duties),
             Self::AllOutputs(each) => {
                 let mut col = vec![true; duties.len()];
                 for o in each {
@@ -263,6 +260,11 @@ pub struct ModalPlant {
     pub residues: Vec<Complex64>,
     /// Feedthrough.
     pub d: f64,
+    /// Real poles and their (real) residues.
+    real_modes: Vec<(f64, f64)>,
+    /// One pole of each complex-conjugate pair (Im > 0) and its residue; the
+    /// partner contributes the complex conjugate, so only the real part is kept.
+    pair_modes: Vec<(Complex64, Complex64)>,
 }
 
 impl ModalPlant {
@@ -293,38 +295,91 @@ impl ModalPlant {
                 .map(|(k, c)| c * (n - k) as f64)
                 .collect()
         };
-        let residues = poles
+        let residues: Vec<Complex64> = poles
             .iter()
             .map(|&l| {
                 let full = poly_eval_c(&tf.num, l) - d * poly_eval_c(&tf.den, l);
                 full / poly_eval_c(&dden, l)
             })
             .collect();
-        Ok(Self { poles, residues, d })
+        // Eigenvalues of a real matrix come in exact conjugate pairs (2x2 Schur blocks).
+        let mut real_modes = Vec::new();
+        let mut pair_modes = Vec::new();
+        let (mut upper, mut lower) = (0usize, 0usize);
+        for (&l, &r) in poles.iter().zip(&residues) {
+            if l.im == 0.0 {
+                real_modes.push((l.re, r.re));
+            } else if l.im > 0.0 {
+                pair_modes.push((l, r));
+                upper += 1;
+            } else {
+                lower += 1;
+            }
+        }
+        if upper != lower {
+            return Err(Error::Numerical {
+                what: "complex poles do not come in conjugate pairs".into(),
+            });
+        }
+        Ok(Self {
+            poles,
+            residues,
+            d,
+            real_modes,
+            pair_modes,
+        })
     }
 
     /// Everything about one sampling period that the duty cycle does not change.
     pub fn period(&self, period_s: f64) -> PeriodContext<'_> {
-        let n = self.poles.len();
-        let mu: Vec<Complex64> = self.poles.iter().map(|l| (l * period_s).exp()).collect();
-        // prod_j (z - mu_j), ascending coefficients.
-        let mut full = vec![Complex64::new(1.0, 0.0)];
-        for m in &mu {
-            let mut next = vec![Complex64::new(0.0, 0.0); full.len() + 1];
-            for (k, c) in full.iter().enumerate() {
-                next[k + 1] += c;
-                next[k] -= c * m;
-            }
-            full = next;
-        }
-        // Deflate by (z - mu_i): ascending synthetic division from the top.
-        let deflated = mu
+        let mu_real: Vec<f64> = self
+            .real_modes
             .iter()
-            .map(|m| {
+            .map(|&(l, _)| (l * period_s).exp())
+            .collect();
+        let mu_pair: Vec<Complex64> = self
+            .pair_modes
+            .iter()
+            .map(|&(l, _)| (l * period_s).exp())
+            .collect();
+        // prod_j (z - mu_j), ascending coefficients, real (pairs multiplied out).
+        let mut full = vec![1.0];
+        let mul = |p: &[f64], q: &[f64]| -> Vec<f64> {
+            let mut out = vec![0.0; p.len() + q.len() - 1];
+            for (i, a) in p.iter().enumerate() {
+                for (j, b) in q.iter().enumerate() {
+                    out[i + j] += a * b;
+                }
+            }
+            out
+        };
+        for &m in &mu_real {
+            full = mul(&full, &[-m, 1.0]);
+        }
+        for m in &mu_pair {
+            full = mul(&full, &[m.norm_sqr(), -2.0 * m.re, 1.0]);
+        }
+        let n = full.len() - 1;
+        // Deflate by (z - mu_i): synthetic division from the top.
+        let real_q = mu_real
+            .iter()
+            .map(|&m| {
+                let mut q = vec![0.0; n];
+                let mut carry = 0.0;
+                for k in (1..=n).rev() {
+                    carry = full[k] + carry * m;
+                    q[k - 1] = carry;
+                }
+                q
+            })
+            .collect();
+        let pair_q = mu_pair
+            .iter()
+            .map(|&m| {
                 let mut q = vec![Complex64::new(0.0, 0.0); n];
                 let mut carry = Complex64::new(0.0, 0.0);
                 for k in (1..=n).rev() {
-                    carry = full[k] + carry * m;
+                    carry = carry * m + full[k];
                     q[k - 1] = carry;
                 }
                 q
@@ -333,8 +388,11 @@ impl ModalPlant {
         PeriodContext {
             plant: self,
             period_s,
+            mu_real,
+            mu_pair,
             full,
-            deflated,
+            real_q,
+            pair_q,
         }
     }
 }
@@ -344,23 +402,62 @@ impl ModalPlant {
 pub struct PeriodContext<'a> {
     plant: &'a ModalPlant,
     period_s: f64,
-    full: Vec<Complex64>,
-    deflated: Vec<Vec<Complex64>>,
+    mu_real: Vec<f64>,
+    mu_pair: Vec<Complex64>,
+    full: Vec<f64>,
+    real_q: Vec<Vec<f64>>,
+    pair_q: Vec<Vec<Complex64>>,
 }
+
+/// Below this magnitude `e^{lambda T}` is not used as a divisor (underflow guard).
+const MIN_DIVISOR: f64 = 1e-250;
 
 impl PeriodContext<'_> {
     /// Ascending real coefficients of the DT numerator `N(z)` (unit-height hold).
     pub fn numerator(&self, hold: Hold, duty: f64) -> Vec<f64> {
-        let n = self.plant.poles.len();
+        let mut num = vec![0.0; self.full.len()];
+        self.numerator_into(hold, duty, &mut num);
+        num
+    }
+
+    /// [`PeriodContext::numerator`] into a buffer of length n + 1.
+    fn numerator_into(&self, hold: Hold, duty: f64, num: &mut [f64]) {
         let p = hold.effective_duty(duty);
         let on_s = p * self.period_s;
-        let mut num = vec![Complex64::new(0.0, 0.0); n + 1];
-        for (i, (l, r)) in self
+        let off_s = self.period_s - on_s;
+        num.iter_mut().for_each(|v| *v = 0.0);
+        for ((&(l, r), &mu), q) in self
             .plant
-            .poles
+            .real_modes
             .iter()
-            .zip(&self.plant.residues)
-            .enumerate()
+            .zip(&self.mu_real)
+            .zip(&self.real_q)
+        {
+            let x = l * on_s;
+            let ex = x.exp();
+            let (phi1, phi2) = phi12_real(x, ex);
+            let kernel = match hold {
+                Hold::Zoshi | Hold::Spshi => phi1,
+                Hold::Ftshi => phi1 - phi2,
+                Hold::Btshi => phi2,
+            };
+            // e^{l (delta - T)} = e^{l delta} / e^{l T}: one exponential saved.
+            let off = if ex > MIN_DIVISOR {
+                mu / ex
+            } else {
+                (l * off_s).exp()
+            };
+            let g = off * kernel * on_s * r;
+            for (v, c) in num.iter_mut().zip(q) {
+                *v += g * c;
+            }
+        }
+        for ((&(l, r), &mu), q) in self
+            .plant
+            .pair_modes
+            .iter()
+            .zip(&self.mu_pair)
+            .zip(&self.pair_q)
         {
             let x = l * on_s;
             let ex = x.exp();
@@ -370,10 +467,15 @@ impl PeriodContext<'_> {
                 Hold::Ftshi => phi1 - phi2,
                 Hold::Btshi => phi2,
             };
-            let off = (l * (self.period_s - on_s)).exp();
-            let g = off * kernel * on_s * r;
-            for (k, q) in self.deflated[i].iter().enumerate() {
-                num[k] += g * q;
+            let off = if ex.norm() > MIN_DIVISOR {
+                mu / ex
+            } else {
+                (l * off_s).exp()
+            };
+            // The conjugate partner adds the conjugate: 2 Re(g q).
+            let g = off * kernel * r * (2.0 * on_s);
+            for (v, c) in num.iter_mut().zip(q) {
+                *v += g.re * c.re - g.im * c.im;
             }
         }
         let d0 = if hold == Hold::Btshi {
@@ -382,28 +484,45 @@ impl PeriodContext<'_> {
             self.plant.d
         };
         if d0 != 0.0 {
-            for (k, c) in self.full.iter().enumerate() {
-                num[k] += c * d0;
+            for (v, c) in num.iter_mut().zip(&self.full) {
+                *v += c * d0;
             }
         }
-        num.iter().map(|c| c.re).collect()
     }
 
     /// Minimum phase of the DT system at this period and `duty`
     /// (false for a duty outside (0, 1] or a non-positive period).
     pub fn is_feasible(&self, hold: Hold, duty: f64) -> bool {
+        let mut num = vec![0.0; self.full.len()];
+        let mut tmp = vec![0.0; self.full.len()];
+        self.is_feasible_with(hold, duty, &mut num, &mut tmp)
+    }
+
+    /// [`PeriodContext::is_feasible`] with caller-provided scratch buffers of length n + 1
+    /// (no allocation in the grid loop).
+    fn is_feasible_with(&self, hold: Hold, duty: f64, num: &mut [f64], tmp: &mut [f64]) -> bool {
         if !(duty > 0.0 && duty <= 1.0 && self.period_s > 0.0 && self.period_s.is_finite()) {
             return false;
         }
-        let mut c = self.numerator(hold, duty);
+        self.numerator_into(hold, duty, num);
         // Roots strictly inside radius 1 - margin: test N((1 - margin) z) instead.
         let r = 1.0 - MINIMUM_PHASE_MARGIN;
         let mut rk = 1.0;
-        for v in c.iter_mut() {
+        for v in num.iter_mut() {
             *v *= rk;
             rk *= r;
         }
-        schur_stable(&mut c)
+        schur_stable_in(num, tmp)
+    }
+
+    /// Feasibility for every duty of a column, reusing two scratch buffers.
+    fn column(&self, hold: Hold, duties: &[f64]) -> Vec<bool> {
+        let mut num = vec![0.0; self.full.len()];
+        let mut tmp = vec![0.0; self.full.len()];
+        duties
+            .iter()
+            .map(|&p| self.is_feasible_with(hold, p, &mut num, &mut tmp))
+            .collect()
     }
 }
 
@@ -427,6 +546,23 @@ fn phi12(x: Complex64, ex: Complex64) -> (Complex64, Complex64) {
     }
 }
 
+/// Real-argument [`phi12`].
+fn phi12_real(x: f64, ex: f64) -> (f64, f64) {
+    if x.abs() < PHI_SERIES_RADIUS {
+        let (mut phi1, mut phi2, mut term) = (0.0, 0.0, 1.0);
+        for k in 0..PHI_SERIES_TERMS {
+            phi1 += term;
+            let t2 = term / (k as f64 + 2.0);
+            phi2 += t2;
+            term = t2 * x;
+        }
+        (phi1, phi2)
+    } else {
+        let phi1 = (ex - 1.0) / x;
+        (phi1, (phi1 - 1.0) / x)
+    }
+}
+
 /// Schur-Cohn test on a real polynomial with **ascending** coefficients (modified
 /// in place): true iff every root lies strictly inside the unit circle. A nonzero
 /// constant (no zeros) passes; the zero polynomial fails.
@@ -434,26 +570,38 @@ fn phi12(x: Complex64, ex: Complex64) -> (Complex64, Complex64) {
 /// Written by hand because it replaces root finding in the hot loop: it needs
 /// O(n^2) flops and no iteration.
 pub fn schur_stable(c: &mut Vec<f64>) -> bool {
+    let mut tmp = vec![0.0; c.len()];
+    schur_stable_in(c, &mut tmp)
+}
+
+/// [`schur_stable`] on a slice with a scratch buffer of the same length.
+fn schur_stable_in(c: &mut [f64], tmp: &mut [f64]) -> bool {
+    let mut cur: &mut [f64] = c;
+    let mut next: &mut [f64] = tmp;
+    let mut len = cur.len();
     loop {
-        let max = c.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        let max = cur[..len].iter().fold(0.0_f64, |m, v| m.max(v.abs()));
         if max == 0.0 || !max.is_finite() {
             return false;
         }
         // Drop negligible leading (highest-power) coefficients: zeros at infinity.
-        while c.len() > 1 && c[c.len() - 1].abs() <= POLY_TRIM_REL_TOL * max {
-            c.pop();
+        while len > 1 && cur[len - 1].abs() <= POLY_TRIM_REL_TOL * max {
+            len -= 1;
         }
-        let k = c.len() - 1;
+        let k = len - 1;
         if k == 0 {
             return true;
         }
-        let (c0, ck) = (c[0], c[k]);
+        let (c0, ck) = (cur[0], cur[k]);
         if ck.abs() <= c0.abs() {
             return false;
         }
-        // t_j = ck c_j - c0 c_{k-j}, j = 1..=k, divided by z.
-        let next: Vec<f64> = (1..=k).map(|j| (ck * c[j] - c0 * c[k - j]) / max).collect();
-        *c = next;
+        // t_j = ck c_j - c0 c_{k-j}, j = 1..=k, divided by z (and scaled by 1/max).
+        for j in 1..=k {
+            next[j - 1] = (ck * cur[j] - c0 * cur[k - j]) / max;
+        }
+        std::mem::swap(&mut cur, &mut next);
+        len = k;
     }
 }
 

@@ -142,6 +142,17 @@ fn check_data(u: &[f64], y: &[f64], need: usize) -> Result<(), Error> {
     Ok(())
 }
 
+/// Whether an identified model may have a direct feedthrough `D`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Feedthrough {
+    /// Estimate `D = h_0` from the data. The default.
+    #[default]
+    Estimate,
+    /// Force `D = 0` (strictly proper model, as for every hold-driven strictly
+    /// proper plant); noise then cannot create a spurious zero at infinity's side.
+    Zero,
+}
+
 /// Least-squares Markov parameters `h_0..=h_lags` from data with a zero initial state.
 ///
 /// # Errors
@@ -149,9 +160,26 @@ fn check_data(u: &[f64], y: &[f64], need: usize) -> Result<(), Error> {
 /// [`Error::DimensionMismatch`] for unequal lengths, [`Error::Numerical`] if the
 /// input is not persistently exciting.
 pub fn markov_parameters(u: &[f64], y: &[f64], lags: usize) -> Result<Vec<f64>, Error> {
+    markov_parameters_with(u, y, lags, Feedthrough::Estimate)
+}
+
+/// [`markov_parameters`] with `h_0` either estimated or fixed at 0.
+///
+/// # Errors
+/// As [`markov_parameters`].
+pub fn markov_parameters_with(
+    u: &[f64],
+    y: &[f64],
+    lags: usize,
+    feedthrough: Feedthrough,
+) -> Result<Vec<f64>, Error> {
     check_data(u, y, 2 * (lags + 1))?;
     let n = u.len();
-    let phi = DMatrix::from_fn(n, lags + 1, |k, i| if k >= i { u[k - i] } else { 0.0 });
+    let first = usize::from(feedthrough == Feedthrough::Zero);
+    let phi = DMatrix::from_fn(n, lags + 1 - first, |k, c| {
+        let i = c + first;
+        if k >= i { u[k - i] } else { 0.0 }
+    });
     let yv = DVector::from_column_slice(y);
     // Normal equations are fine here: a PRBS regressor is nearly orthogonal.
     let gram = phi.transpose() * &phi;
@@ -162,7 +190,9 @@ pub fn markov_parameters(u: &[f64], y: &[f64], lags: usize) -> Result<Vec<f64>, 
         .ok_or_else(|| Error::Numerical {
             what: "the input is not persistently exciting for the Markov-parameter fit".into(),
         })?;
-    Ok(h.iter().copied().collect())
+    let mut out = vec![0.0; first];
+    out.extend(h.iter().copied());
+    Ok(out)
 }
 
 fn pinv_solve(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<DMatrix<f64>, Error> {
@@ -186,6 +216,21 @@ pub fn qmarkov_cover(
     q: usize,
     period_s: f64,
 ) -> Result<StateSpace, Error> {
+    qmarkov_cover_with(u, y, order, q, period_s, Feedthrough::Estimate)
+}
+
+/// [`qmarkov_cover`] with the choice of [`Feedthrough`].
+///
+/// # Errors
+/// As [`qmarkov_cover`].
+pub fn qmarkov_cover_with(
+    u: &[f64],
+    y: &[f64],
+    order: usize,
+    q: usize,
+    period_s: f64,
+    feedthrough: Feedthrough,
+) -> Result<StateSpace, Error> {
     if order == 0 || q <= order || q > MARKOV_LAGS {
         return Err(Error::InvalidArgument {
             what: format!(
@@ -193,7 +238,7 @@ pub fn qmarkov_cover(
             ),
         });
     }
-    let h = markov_parameters(u, y, MARKOV_LAGS)?;
+    let h = markov_parameters_with(u, y, MARKOV_LAGS, feedthrough)?;
     let cov = |i: usize| -> f64 { (0..h.len() - i).map(|j| h[j + i] * h[j]).sum() };
     let r: Vec<f64> = (0..q).map(cov).collect();
     let rq = DMatrix::from_fn(q, q, |a, b| r[a.abs_diff(b)]);
@@ -240,13 +285,27 @@ fn realise_from_observability(
 /// # Errors
 /// As [`qmarkov_cover`].
 pub fn era(u: &[f64], y: &[f64], order: usize, period_s: f64) -> Result<StateSpace, Error> {
+    era_with(u, y, order, period_s, Feedthrough::Estimate)
+}
+
+/// [`era`] with the choice of [`Feedthrough`].
+///
+/// # Errors
+/// As [`qmarkov_cover`].
+pub fn era_with(
+    u: &[f64],
+    y: &[f64],
+    order: usize,
+    period_s: f64,
+    feedthrough: Feedthrough,
+) -> Result<StateSpace, Error> {
     let rows = default_q(order).min(MARKOV_LAGS / 2 - 1);
     if order == 0 || order >= rows {
         return Err(Error::InvalidArgument {
             what: format!("ERA order {order} must be in 1..{rows}"),
         });
     }
-    let h = markov_parameters(u, y, MARKOV_LAGS)?;
+    let h = markov_parameters_with(u, y, MARKOV_LAGS, feedthrough)?;
     let h0 = DMatrix::from_fn(rows, rows, |i, j| h[i + j + 1]);
     let h1 = DMatrix::from_fn(rows, rows, |i, j| h[i + j + 2]);
     let svd = h0.svd(true, true);

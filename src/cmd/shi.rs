@@ -523,8 +523,14 @@ pub fn run_sysid(args: SysidArgs) -> anyhow::Result<ExitCode> {
             let data = sysid::simulate_experiment(&sys, &exp)?;
             let order = order.unwrap_or(sys.order());
             let q = q.unwrap_or(sysid::default_q(order));
-            let model = sysid::qmarkov_cover(&data.u, &data.y, order, q, period)?;
-            let era = sysid::era(&data.u, &data.y, order, period)?;
+            // A strictly proper plant gives strictly proper DT systems: fix D = 0.
+            let feedthrough = if sys.d.iter().all(|&v| v == 0.0) {
+                sysid::Feedthrough::Zero
+            } else {
+                sysid::Feedthrough::Estimate
+            };
+            let model = sysid::qmarkov_cover_with(&data.u, &data.y, order, q, period, feedthrough)?;
+            let era = sysid::era_with(&data.u, &data.y, order, period, feedthrough)?;
             let analytic = shi_c2d(&sys, hold, period, duty, Amplitude::UnitHeight)?;
             let summary = |s: &StateSpace| -> anyhow::Result<Value> {
                 let p = s.try_poles()?;
