@@ -74,6 +74,9 @@ enum InlineCommand {
         /// Probability that a section's transmitter is dead.
         #[arg(long, default_value_t = 0.01)]
         dead_prob: f64,
+        /// Use the harsher sensor setting (more noise, dropouts, drift and ageing).
+        #[arg(long)]
+        harsh: bool,
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
@@ -258,6 +261,7 @@ pub fn run_inline(args: InlineArgs) -> anyhow::Result<ExitCode> {
             plug_prob,
             gusher_prob,
             dead_prob,
+            harsh,
             out,
         } => {
             let layout: Vec<(String, u32)> = match &orchard {
@@ -277,7 +281,11 @@ pub fn run_inline(args: InlineArgs) -> anyhow::Result<ExitCode> {
                         .collect()
                 }
             };
-            let cfg = inline::SprayConfig::default();
+            let cfg = if harsh {
+                inline::SprayConfig::harsh()
+            } else {
+                inline::SprayConfig::default()
+            };
             let faults = inline::FaultConfig {
                 plug_prob,
                 gusher_prob,

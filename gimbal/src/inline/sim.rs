@@ -135,6 +135,26 @@ impl Default for SprayConfig {
     }
 }
 
+impl SprayConfig {
+    /// A harsher setting for stress tests: 2.5x the noise, three times the random
+    /// and ten times the burst dropouts, twice the run-to-run volume and pressure
+    /// variation, 2.5x the in-run drift and twice the ageing.
+    pub fn harsh() -> Self {
+        let d = Self::default();
+        Self {
+            noise_v: 2.5 * d.noise_v,
+            dropout_prob: 3.0 * d.dropout_prob,
+            burst_prob: 10.0 * d.burst_prob,
+            fill_variation: 2.0 * d.fill_variation,
+            pressure_variation: 2.0 * d.pressure_variation,
+            drift: 2.5 * d.drift,
+            ageing: 2.0 * d.ageing,
+            ageing_spread: 2.0 * d.ageing_spread,
+            ..d
+        }
+    }
+}
+
 /// Fault probabilities of the inspection spray.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FaultConfig {

@@ -140,6 +140,7 @@ fn draw<DB: DrawingBackend>(
         .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, RED.filled()));
     chart
         .configure_series_labels()
+        .position(SeriesLabelPosition::LowerLeft)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()

@@ -389,4 +389,40 @@ mod tests {
         assert!(r.section_span(r.sections + 1).is_none());
         Ok(())
     }
+
+    #[test]
+    fn rows_from_geojson_lines() -> Result<(), Error> {
+        let dir = tempfile::tempdir()?;
+        let rows = r#"{"type": "FeatureCollection", "features": [
+          {"type": "Feature", "properties": {"id": "W1"},
+           "geometry": {"type": "LineString", "coordinates": [[-85.2590, 42.8735], [-85.2584, 42.8735], [-85.2578, 42.8735]]}},
+          {"type": "Feature", "properties": {},
+           "geometry": {"type": "LineString", "coordinates": [[-85.2590, 42.87340], [-85.2578, 42.87340]]}}]}"#;
+        std::fs::write(dir.path().join("rows.geojson"), rows)?;
+        let text = r#"
+[home]
+lat = 42.873
+lon = -85.258
+[[block]]
+id = "west"
+rows_geojson = "rows.geojson"
+row_prefix = "W"
+"#;
+        let o = Orchard::new(OrchardConfig::from_toml(text, "t")?, dir.path())?;
+        assert_eq!(o.rows.len(), 2);
+        assert_eq!(o.rows[0].id, "W1");
+        assert_eq!(o.rows[1].id, "X");
+        // The row runs from the first to the last coordinate, [lon, lat] order.
+        let a = o.frame.to_latlon(o.rows[0].start);
+        assert_relative_eq!(a.lon, -85.2590, epsilon = 1e-9);
+        assert_relative_eq!(a.lat, 42.8735, epsilon = 1e-9);
+        assert_relative_eq!(
+            o.rows[0].length_ft(),
+            o.rows[1].length_ft(),
+            max_relative = 1e-6
+        );
+        let both = text.replace("row_prefix", "rows = 3\nrow_prefix");
+        assert!(OrchardConfig::from_toml(&both, "t").is_err());
+        Ok(())
+    }
 }
