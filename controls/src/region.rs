@@ -569,7 +569,7 @@ fn phi12_real(x: f64, ex: f64) -> (f64, f64) {
 ///
 /// Written by hand because it replaces root finding in the hot loop: it needs
 /// O(n^2) flops and no iteration.
-pub fn schur_stable(c: &mut Vec<f64>) -> bool {
+pub fn schur_stable(c: &mut [f64]) -> bool {
     let mut tmp = vec![0.0; c.len()];
     schur_stable_in(c, &mut tmp)
 }
