@@ -1,0 +1,689 @@
+//! Baseline registration: maps one run's panorama (e.g. the inspection) onto
+//! another's (e.g. the baseline) with a global model plus a local refinement,
+//! and reports the residual misalignment.
+//!
+//! # Method
+//! 1. **Coarse track** along the row: wide tiles of the fixed panorama are
+//!    phase-correlated with the moving panorama at the position predicted by the
+//!    previous tile (so a scale difference between flights, which grows along
+//!    the row, is followed).
+//! 2. **Global model**, fitted robustly to the coarse shifts: `x_m = x_f * (1 + scale) + shift_x`,
+//!    `y_m = y_f + shift_y + tilt * x_f` (flights differ by a standoff change and an offset of feet).
+//! 3. **Local refinement**: a grid of small tiles, each phase-correlated at the
+//!    global prediction; outliers (weak peak, large jump, poorly covered tile)
+//!    are dropped, the rest median-filtered into a displacement field (canopy
+//!    sway, jitter the stitcher left in).
+//! 4. **Residual**: the resampled moving panorama is correlated with the fixed
+//!    one again on a grid offset by half a tile; the median and 95th percentile
+//!    of those shifts are the reported misalignment.
+//! 5. **Grey levels**: each run's AGC leaves its own grey scale; [`Registration::grey`]
+//!    is a robust affine fit from the moving run's units to the fixed run's,
+//!    over every pixel both cover. [`Registration::resample`] does not apply it,
+//!    [`Registration::resample_normalised`] does. A spray fault changes only a
+//!    small part of the row, so the fit follows the AGC, not the faults; a
+//!    classifier that wants its own normalisation can ignore it.
+
+use rayon::prelude::*;
+
+use crate::Error;
+use crate::correlate::phase_shift;
+use crate::panorama::Panorama;
+use crate::preprocess::{GreyMap, fit_grey_map};
+
+/// Settings of [`register`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegisterConfig {
+    /// Largest offset between the runs the coarse track finds, pixels. By default 160
+    /// (about 8 ft at 20 ft standoff on a 336 px camera).
+    pub max_shift_px: usize,
+    /// Width of the coarse tiles, pixels. By default 512.
+    pub coarse_tile_px: usize,
+    /// Side of the local-refinement tiles, pixels. By default 64.
+    pub tile_px: usize,
+    /// Step of the local-refinement grid, pixels. By default 32.
+    pub tile_step_px: usize,
+    /// A tile is used when at least this fraction of it is covered in both panoramas. By default 0.9.
+    pub min_tile_coverage: f64,
+    /// Radius of the median filter over the tile grid. By default 1 (3x3 tiles).
+    pub median_radius: usize,
+    /// Largest local correction to the global model, pixels. By default 6.
+    pub max_local_px: f64,
+}
+
+impl Default for RegisterConfig {
+    fn default() -> Self {
+        Self {
+            max_shift_px: 160,
+            coarse_tile_px: 512,
+            tile_px: 64,
+            tile_step_px: 32,
+            min_tile_coverage: 0.9,
+            median_radius: 1,
+            max_local_px: 6.0,
+        }
+    }
+}
+
+/// The global part of a registration: fixed `(x, y)` -> moving
+/// `(x * (1 + scale_x) + shift_x, y + shift_y + tilt * x)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GlobalModel {
+    /// Relative x-scale difference (moving per fixed pixel, minus 1).
+    pub scale_x: f64,
+    /// x offset, pixels.
+    pub shift_x: f64,
+    /// y offset, pixels.
+    pub shift_y: f64,
+    /// y drift per fixed pixel along x.
+    pub tilt: f64,
+}
+
+impl GlobalModel {
+    /// Moving coordinates of fixed pixel `(x, y)`.
+    pub fn map(&self, x: f64, y: f64) -> [f64; 2] {
+        [
+            x * (1.0 + self.scale_x) + self.shift_x,
+            y + self.shift_y + self.tilt * x,
+        ]
+    }
+}
+
+/// A displacement field on a regular grid of tile centres, bilinear between them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DisplacementField {
+    /// Fixed-panorama position of grid node (0, 0), pixels.
+    pub origin: [f64; 2],
+    /// Grid spacing, pixels.
+    pub step: f64,
+    /// Nodes along x.
+    pub nx: usize,
+    /// Nodes along y.
+    pub ny: usize,
+    /// Displacement `[dx, dy]` at each node, row-major (y then x), added to the global model.
+    pub d: Vec<[f64; 2]>,
+}
+
+impl DisplacementField {
+    /// Displacement at fixed position `(x, y)` (clamped at the grid's edges).
+    pub fn at(&self, x: f64, y: f64) -> [f64; 2] {
+        if self.nx == 0 || self.ny == 0 {
+            return [0.0, 0.0];
+        }
+        let gx = ((x - self.origin[0]) / self.step).clamp(0.0, (self.nx - 1) as f64);
+        let gy = ((y - self.origin[1]) / self.step).clamp(0.0, (self.ny - 1) as f64);
+        let (x0, y0) = (gx as usize, gy as usize);
+        let (x1, y1) = ((x0 + 1).min(self.nx - 1), (y0 + 1).min(self.ny - 1));
+        let (fx, fy) = (gx - x0 as f64, gy - y0 as f64);
+        let g = |xx: usize, yy: usize, k: usize| self.d[yy * self.nx + xx][k];
+        let mut out = [0.0; 2];
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = (g(x0, y0, k) * (1.0 - fx) + g(x1, y0, k) * fx) * (1.0 - fy)
+                + (g(x0, y1, k) * (1.0 - fx) + g(x1, y1, k) * fx) * fy;
+        }
+        out
+    }
+}
+
+/// The result of [`register`]: maps the fixed panorama's pixels into the moving one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Registration {
+    /// `[width, height]` of the fixed panorama (the output frame of `resample`).
+    pub fixed_size: [usize; 2],
+    /// The global model.
+    pub global: GlobalModel,
+    /// The local refinement on top of the global model.
+    pub field: DisplacementField,
+    /// Grey map from the moving panorama's units to the fixed one's.
+    pub grey: GreyMap,
+    /// Median residual misalignment after registration, pixels.
+    pub residual_median_px: f64,
+    /// 95th-percentile residual misalignment after registration, pixels.
+    pub residual_p95_px: f64,
+    /// Local tiles that passed the checks / tiles tried.
+    pub tiles_used: [usize; 2],
+    /// Residual tiles measured.
+    pub residual_tiles: usize,
+    /// Doubtful points (few tiles, a large residual).
+    pub warnings: Vec<String>,
+}
+
+impl Registration {
+    /// Moving-panorama coordinates of fixed pixel `(x, y)`.
+    pub fn map(&self, x: f64, y: f64) -> [f64; 2] {
+        let g = self.global.map(x, y);
+        let d = self.field.at(x, y);
+        [g[0] + d[0], g[1] + d[1]]
+    }
+
+    /// The moving panorama resampled into the fixed one's frame (bilinear; NaN
+    /// where the moving panorama does not cover), in the moving run's grey units.
+    pub fn resample(&self, moving: &Panorama) -> Panorama {
+        self.resample_with(moving, GreyMap::IDENTITY)
+    }
+
+    /// As [`resample`](Self::resample), converted to the fixed run's grey units with [`Registration::grey`].
+    pub fn resample_normalised(&self, moving: &Panorama) -> Panorama {
+        self.resample_with(moving, self.grey)
+    }
+
+    fn resample_with(&self, moving: &Panorama, grey: GreyMap) -> Panorama {
+        let [w, h] = self.fixed_size;
+        let mut data = vec![f32::NAN; w * h];
+        data.par_chunks_mut(w.max(1))
+            .enumerate()
+            .for_each(|(y, row)| {
+                for (x, out) in row.iter_mut().enumerate() {
+                    let [mx, my] = self.map(x as f64, y as f64);
+                    let v = moving.sample(mx, my);
+                    if v.is_finite() {
+                        *out = grey.apply(v as f64) as f32;
+                    }
+                }
+            });
+        Panorama {
+            width: w,
+            height: h,
+            data,
+        }
+    }
+}
+
+/// Minimum phase-correlation peak of a tile.
+const MIN_TILE_RESPONSE: f64 = 0.03;
+/// Coarse tiles are downsampled by this factor.
+const COARSE_FACTOR: usize = 2;
+/// Coarse shifts off the robust global fit by more than this are outliers, pixels.
+const GLOBAL_OUTLIER_PX: f64 = 3.0;
+
+/// A standardised crop of `p` (NaN replaced by 0) and its coverage, sampled
+/// at `(x0 + i * f, y0 + j * f)` with bilinear interpolation for real origins.
+fn crop(p: &Panorama, x0: f64, y0: f64, w: usize, h: usize, f: usize) -> (Vec<f32>, f64) {
+    let mut v = Vec::with_capacity(w * h);
+    let mut covered = 0usize;
+    let integral = x0.fract() == 0.0 && y0.fract() == 0.0 && f == 1;
+    for j in 0..h {
+        for i in 0..w {
+            let (x, y) = (x0 + (i * f) as f64, y0 + (j * f) as f64);
+            let s = if integral {
+                if x >= 0.0 && y >= 0.0 && (x as usize) < p.width && (y as usize) < p.height {
+                    p.at(x as usize, y as usize)
+                } else {
+                    f32::NAN
+                }
+            } else {
+                p.sample(x, y)
+            };
+            if s.is_finite() {
+                covered += 1;
+            }
+            v.push(s);
+        }
+    }
+    let n = covered.max(1) as f64;
+    let mean = v
+        .iter()
+        .filter(|s| s.is_finite())
+        .map(|&s| s as f64)
+        .sum::<f64>()
+        / n;
+    let var = v
+        .iter()
+        .filter(|s| s.is_finite())
+        .map(|&s| (s as f64 - mean).powi(2))
+        .sum::<f64>()
+        / n;
+    let inv = if var > 0.0 { 1.0 / var.sqrt() } else { 0.0 };
+    for s in v.iter_mut() {
+        *s = if s.is_finite() {
+            ((*s as f64 - mean) * inv) as f32
+        } else {
+            0.0
+        };
+    }
+    (v, covered as f64 / (w * h).max(1) as f64)
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let m = v.len() / 2;
+    let (_, x, _) = v.select_nth_unstable_by(m, f64::total_cmp);
+    *x
+}
+
+fn percentile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    let i = ((v.len() - 1) as f64 * q).round() as usize;
+    v[i]
+}
+
+/// Shift of `moving` relative to `fixed` at a tile: returns `[dx, dy]` such
+/// that fixed `(x, y)` matches moving `(x + dx, y + dy)`, given moving
+/// coordinates `(mx, my)` predicted for the tile's corner `(fx, fy)`.
+#[allow(clippy::too_many_arguments)]
+fn tile_shift(
+    fixed: &Panorama,
+    moving: &Panorama,
+    fx: f64,
+    fy: f64,
+    mx: f64,
+    my: f64,
+    tw: usize,
+    th: usize,
+    f: usize,
+    min_cov: f64,
+) -> Result<Option<([f64; 2], f64)>, Error> {
+    let (a, ca) = crop(fixed, fx, fy, tw, th, f);
+    let (b, cb) = crop(moving, mx, my, tw, th, f);
+    if ca < min_cov || cb < min_cov {
+        return Ok(None);
+    }
+    let s = phase_shift(&a, &b, tw, th)?;
+    if s.response < MIN_TILE_RESPONSE {
+        return Ok(None);
+    }
+    // Content at fixed crop (u, v) is at moving crop (u + s.dx, v + s.dy).
+    Ok(Some((
+        [mx + s.dx * f as f64 - fx, my + s.dy * f as f64 - fy],
+        s.response,
+    )))
+}
+
+/// Registers `moving` onto `fixed`.
+///
+/// # Errors
+/// [`Error::Registration`] when the panoramas share too little or no tile matches;
+/// [`Error::InvalidConfig`] for bad settings.
+///
+/// # Example
+/// ```no_run
+/// # use orchard_pipeline::{panorama::Panorama, register::{register, RegisterConfig}};
+/// # let (inspection, baseline) = (Panorama::new_uncovered(8, 8), Panorama::new_uncovered(8, 8));
+/// let reg = register(&inspection, &baseline, &RegisterConfig::default())?;
+/// let aligned = reg.resample_normalised(&inspection);
+/// println!("residual median {:.2} px, p95 {:.2} px", reg.residual_median_px, reg.residual_p95_px);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn register(
+    moving: &Panorama,
+    fixed: &Panorama,
+    config: &RegisterConfig,
+) -> Result<Registration, Error> {
+    if config.tile_px < 16 || config.tile_step_px == 0 || config.coarse_tile_px < 2 * config.tile_px
+    {
+        return Err(Error::InvalidConfig {
+            name: "RegisterConfig",
+            reason: "tile_px >= 16, tile_step_px > 0 and coarse_tile_px >= 2 tile_px are needed"
+                .into(),
+        });
+    }
+    let mut warnings = Vec::new();
+    let h = fixed.height.min(moving.height);
+    if fixed.width < config.coarse_tile_px / 2 || h < config.tile_px {
+        return Err(Error::Registration {
+            reason: format!(
+                "panoramas too small ({}x{} and {}x{})",
+                fixed.width, fixed.height, moving.width, moving.height
+            ),
+        });
+    }
+    // 1. Coarse track, left to right.
+    let f = COARSE_FACTOR;
+    let ctw = (config.coarse_tile_px.min(fixed.width) / f).max(16);
+    let cth = (h / f).max(16);
+    let y_off = 0.0;
+    let mut pred = [0.0f64, 0.0f64];
+    let mut coarse: Vec<(f64, [f64; 2], f64)> = Vec::new(); // (tile centre x, shift, response)
+    let stride = ctw * f / 2;
+    let mut x = 0usize;
+    while x + ctw * f <= fixed.width + stride {
+        let fx = x.min(fixed.width.saturating_sub(ctw * f)) as f64;
+        let r = tile_shift(
+            fixed,
+            moving,
+            fx,
+            y_off,
+            fx + pred[0],
+            y_off + pred[1],
+            ctw,
+            cth,
+            f,
+            0.5,
+        )?;
+        if let Some((s, resp)) = r
+            && (s[0] - pred[0]).abs() <= config.max_shift_px as f64
+        {
+            coarse.push((fx + (ctw * f) as f64 / 2.0, s, resp));
+            pred = s;
+        }
+        if x + ctw * f >= fixed.width {
+            break;
+        }
+        x += stride;
+    }
+    if coarse.is_empty() {
+        return Err(Error::Registration {
+            reason: "no coarse tile matched: the panoramas do not overlap or carry no texture"
+                .into(),
+        });
+    }
+    // 2. Global model by robust least squares.
+    let global = fit_global(&coarse);
+    // 3. Local refinement grid.
+    let (tw, step) = (config.tile_px, config.tile_step_px);
+    let nx = if fixed.width >= tw {
+        (fixed.width - tw) / step + 1
+    } else {
+        0
+    };
+    let ny = if h >= tw { (h - tw) / step + 1 } else { 0 };
+    let nodes: Vec<(usize, usize)> = (0..ny).flat_map(|j| (0..nx).map(move |i| (i, j))).collect();
+    let local: Vec<Option<[f64; 2]>> = nodes
+        .par_iter()
+        .map(|&(i, j)| -> Result<Option<[f64; 2]>, Error> {
+            let (fx, fy) = ((i * step) as f64, (j * step) as f64);
+            let c = (fx + tw as f64 / 2.0, fy + tw as f64 / 2.0);
+            let g = global.map(c.0, c.1);
+            let (mx, my) = (
+                (g[0] - tw as f64 / 2.0).round(),
+                (g[1] - tw as f64 / 2.0).round(),
+            );
+            let Some((s, _)) = tile_shift(
+                fixed,
+                moving,
+                fx,
+                fy,
+                mx,
+                my,
+                tw,
+                tw,
+                1,
+                config.min_tile_coverage,
+            )?
+            else {
+                return Ok(None);
+            };
+            // s maps the tile corner; the local correction is relative to the global model at the corner.
+            let gc = global.map(fx, fy);
+            let d = [fx + s[0] - gc[0], fy + s[1] - gc[1]];
+            if d[0].hypot(d[1]) > config.max_local_px {
+                return Ok(None);
+            }
+            Ok(Some(d))
+        })
+        .collect::<Result<_, _>>()?;
+    let used = local.iter().filter(|l| l.is_some()).count();
+    if used * 4 < nodes.len() {
+        warnings.push(format!(
+            "only {used} of {} local tiles matched; the registration leans on the global model",
+            nodes.len()
+        ));
+    }
+    let field = median_field(
+        &local,
+        nx,
+        ny,
+        config.median_radius,
+        tw as f64 / 2.0,
+        step as f64,
+    );
+    let mut reg = Registration {
+        fixed_size: [fixed.width, fixed.height],
+        global,
+        field,
+        grey: GreyMap::IDENTITY,
+        residual_median_px: 0.0,
+        residual_p95_px: 0.0,
+        tiles_used: [used, nodes.len()],
+        residual_tiles: 0,
+        warnings: Vec::new(),
+    };
+    // 4. Residual on a grid offset by half a step.
+    let warped = reg.resample(moving);
+    let half = step / 2;
+    let rnodes: Vec<(usize, usize)> = nodes
+        .iter()
+        .map(|&(i, j)| (i * step + half, j * step + half))
+        .filter(|&(x, y)| x + tw <= fixed.width && y + tw <= h)
+        .collect();
+    let mut resid: Vec<f64> = rnodes
+        .par_iter()
+        .map(|&(x, y)| -> Result<Option<f64>, Error> {
+            let (fx, fy) = (x as f64, y as f64);
+            Ok(tile_shift(
+                fixed,
+                &warped,
+                fx,
+                fy,
+                fx,
+                fy,
+                tw,
+                tw,
+                1,
+                config.min_tile_coverage,
+            )?
+            .map(|(s, _)| s[0].hypot(s[1]))
+            .filter(|r| *r <= config.max_local_px))
+        })
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter()
+        .flatten()
+        .collect();
+    reg.residual_tiles = resid.len();
+    reg.residual_median_px = median(&mut resid.clone());
+    reg.residual_p95_px = percentile(&mut resid, 0.95);
+    if reg.residual_tiles == 0 {
+        warnings.push("no tile available to measure the residual misalignment".into());
+    }
+    // 5. Grey levels.
+    let (from, to): (Vec<f32>, Vec<f32>) = warped
+        .data
+        .iter()
+        .zip(&fixed.data)
+        .step_by(3)
+        .filter(|(a, b)| a.is_finite() && b.is_finite())
+        .map(|(a, b)| (*a, *b))
+        .unzip();
+    match fit_grey_map(&from, &to) {
+        Some(g) => reg.grey = g,
+        None => warnings.push("the grey levels of the two runs could not be matched".into()),
+    }
+    reg.warnings = warnings;
+    Ok(reg)
+}
+
+fn fit_global(coarse: &[(f64, [f64; 2], f64)]) -> GlobalModel {
+    // Weighted LSQ of s = a + b x (for x and y), reject, refit.
+    let fit = |pts: &[(f64, f64, f64)]| -> (f64, f64) {
+        let sw: f64 = pts.iter().map(|p| p.2).sum();
+        if pts.len() < 3 || sw <= 0.0 {
+            let m = pts.iter().map(|p| p.1 * p.2).sum::<f64>() / sw.max(1e-12);
+            return (m, 0.0);
+        }
+        let mx = pts.iter().map(|p| p.0 * p.2).sum::<f64>() / sw;
+        let my = pts.iter().map(|p| p.1 * p.2).sum::<f64>() / sw;
+        let sxx: f64 = pts.iter().map(|p| p.2 * (p.0 - mx).powi(2)).sum();
+        let sxy: f64 = pts.iter().map(|p| p.2 * (p.0 - mx) * (p.1 - my)).sum();
+        let b = if sxx > 1e-9 { sxy / sxx } else { 0.0 };
+        (my - b * mx, b)
+    };
+    let mut keep: Vec<bool> = vec![true; coarse.len()];
+    let mut model = ((0.0, 0.0), (0.0, 0.0));
+    for _ in 0..3 {
+        let xs: Vec<(f64, f64, f64)> = coarse
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(c, _)| (c.0, c.1[0], c.2))
+            .collect();
+        let ys: Vec<(f64, f64, f64)> = coarse
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(c, _)| (c.0, c.1[1], c.2))
+            .collect();
+        model = (fit(&xs), fit(&ys));
+        let mut changed = false;
+        for (c, k) in coarse.iter().zip(keep.iter_mut()) {
+            let ex = c.1[0] - (model.0.0 + model.0.1 * c.0);
+            let ey = c.1[1] - (model.1.0 + model.1.1 * c.0);
+            let ok = ex.hypot(ey) <= GLOBAL_OUTLIER_PX;
+            if ok != *k {
+                changed = true;
+            }
+            *k = ok;
+        }
+        if !changed || keep.iter().filter(|k| **k).count() < 2 {
+            break;
+        }
+    }
+    GlobalModel {
+        scale_x: model.0.1,
+        shift_x: model.0.0,
+        shift_y: model.1.0,
+        tilt: model.1.1,
+    }
+}
+
+fn median_field(
+    local: &[Option<[f64; 2]>],
+    nx: usize,
+    ny: usize,
+    r: usize,
+    origin: f64,
+    step: f64,
+) -> DisplacementField {
+    let mut d = vec![[0.0; 2]; nx * ny];
+    for j in 0..ny {
+        for i in 0..nx {
+            let mut xs = Vec::new();
+            let mut ys = Vec::new();
+            let mut radius = r;
+            // Widen the window until something is found (holes in the grid).
+            while xs.is_empty() && radius <= r + 4 {
+                for jj in j.saturating_sub(radius)..(j + radius + 1).min(ny) {
+                    for ii in i.saturating_sub(radius)..(i + radius + 1).min(nx) {
+                        if let Some(v) = local[jj * nx + ii] {
+                            xs.push(v[0]);
+                            ys.push(v[1]);
+                        }
+                    }
+                }
+                radius += 1;
+            }
+            d[j * nx + i] = [median(&mut xs), median(&mut ys)];
+        }
+    }
+    DisplacementField {
+        origin: [origin, origin],
+        step,
+        nx,
+        ny,
+        d,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene(x: f64, y: f64) -> f32 {
+        use crate::synth::value_noise;
+        let t = value_noise(x, y, 4.0, 1)
+            + 0.8 * value_noise(x, y, 11.0, 2)
+            + 0.6 * value_noise(x, y, 37.0, 3);
+        (t * 40.0 + 120.0) as f32
+    }
+
+    /// A panorama seeing the scene through `to_scene(x, y)`.
+    fn render(
+        w: usize,
+        h: usize,
+        to_scene: impl Fn(f64, f64) -> (f64, f64),
+        gain: f32,
+        offset: f32,
+    ) -> Panorama {
+        let data = (0..w * h)
+            .map(|i| {
+                let (sx, sy) = to_scene((i % w) as f64, (i / w) as f64);
+                gain * scene(sx, sy) + offset
+            })
+            .collect();
+        Panorama {
+            width: w,
+            height: h,
+            data,
+        }
+    }
+
+    #[test]
+    fn recovers_offset_scale_and_sway_with_subpixel_residual() -> Result<(), Error> {
+        let (w, h) = (2400, 200);
+        let fixed = render(w, h, |x, y| (x, y), 1.0, 0.0);
+        // Moving run: 1.5 % larger scale, 23.4 px ahead, 3.2 px lower, a slow sway, other AGC.
+        let sway = |x: f64| 1.5 * (x / 300.0).sin();
+        let truth = |x: f64, y: f64| -> (f64, f64) {
+            // moving pixel (mx, my) shows scene point:
+            let sx = (x - 23.4) / 1.015;
+            (sx, y - 3.2 - sway(sx))
+        };
+        let moving = render(w, h, truth, 0.7, 15.0);
+        let reg = register(&moving, &fixed, &RegisterConfig::default())?;
+        assert!(
+            (reg.global.scale_x - 0.015).abs() < 0.002,
+            "{:?}",
+            reg.global
+        );
+        // Check the mapping against the truth away from the borders.
+        let mut errs = Vec::new();
+        for x in (200..w - 200).step_by(50) {
+            for y in (40..h - 40).step_by(40) {
+                let [mx, my] = reg.map(x as f64, y as f64);
+                let (sx, sy) = truth(mx, my);
+                errs.push((sx - x as f64).hypot(sy - y as f64));
+            }
+        }
+        let med = median(&mut errs.clone());
+        let p95 = percentile(&mut errs, 0.95);
+        assert!(
+            med < 0.5 && p95 < 1.0,
+            "true misalignment median {med}, p95 {p95}"
+        );
+        assert!(
+            reg.residual_median_px < 1.0 && reg.residual_p95_px < 2.0,
+            "{reg:?}"
+        );
+        assert!((reg.grey.gain - 1.0 / 0.7).abs() < 0.05, "{:?}", reg.grey);
+        let out = reg.resample_normalised(&moving);
+        let (mut diff, mut n) = (0.0, 0);
+        for y in 40..h - 40 {
+            for x in 200..w - 200 {
+                let i = y * w + x;
+                if out.data[i].is_finite() {
+                    diff += (out.data[i] - fixed.data[i]).abs() as f64;
+                    n += 1;
+                }
+            }
+        }
+        assert!(
+            diff / (n as f64) < 4.0,
+            "mean abs grey difference {}",
+            diff / n as f64
+        );
+        Ok(())
+    }
+
+    #[test]
+    fn disjoint_panoramas_fail_clearly() {
+        let a = Panorama::new_uncovered(1024, 128);
+        let b = Panorama::new_uncovered(1024, 128);
+        assert!(matches!(
+            register(&a, &b, &RegisterConfig::default()),
+            Err(Error::Registration { .. })
+        ));
+    }
+}

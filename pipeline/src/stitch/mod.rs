@@ -1,0 +1,789 @@
+//! Thermal row stitching: one video of a row in, one float panorama and the
+//! transform of every frame out.
+//!
+//! # Method
+//! 1. **Streaming decode** ([`crate::video::FrameReader`]). Every frame is kept
+//!    only as a small box-downsampled copy (about 112 px wide); every
+//!    `candidate_every`-th frame is also kept at full resolution (within a
+//!    memory budget). The run's flat field is accumulated on the fly.
+//! 2. **Chained motion**: sub-pixel phase correlation between consecutive small
+//!    frames after subtracting the flat field (fixed-pattern noise would
+//!    otherwise pull every estimate to zero). Phase correlation ignores the
+//!    AGC's global gain and offset. Bad links (low peak, implausible jump) are
+//!    replaced by the local median motion (the motion model: mostly a steady
+//!    along-row translation).
+//! 3. **Keyframes** are chosen among the full-resolution frames every
+//!    `keyframe_step_frac` of the frame width of chained motion. Each keyframe is
+//!    linked to the next `link_span` keyframes (adjacent and non-adjacent
+//!    links) by full-resolution phase correlation on the predicted overlap;
+//!    links that disagree with the prediction are rejected.
+//! 4. **Global refinement**: least squares over the keyframe graph
+//!    ([`graph`]), one robust re-solve without links whose residual is large.
+//! 5. **Every frame** gets its transform: the chained motion between two
+//!    keyframes, corrected linearly to meet the refined keyframe positions.
+//! 6. **Gain compensation**: the AGC is modelled as an affine grey-level
+//!    change between overlapping frames, fitted on their overlap without
+//!    clipped pixels, chained from the first frame (the panorama's units are
+//!    the first frame's grey levels).
+//! 7. **Compositing** from a subset of frames (one every `composite_step_frac`
+//!    of the width): feathered weighted mean, after removing the along-row
+//!    fixed pattern ([`crate::preprocess::FlatField::along_row_pattern`]).
+//! 8. **Orientation**: panorama x grows with row position; when the canopy
+//!    runs the other way through the image the panorama is mirrored (and the
+//!    frame transforms with it).
+//!
+//! The motion model is a translation per frame (roll/yaw jitter of a gimbal
+//! camera is a fraction of a degree); `to_panorama` is written as a full 3x3
+//! homography so that a richer model can replace it without a format change.
+
+mod composite;
+pub mod graph;
+
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::Error;
+use crate::correlate::phase_shift;
+use crate::panorama::Panorama;
+use crate::preprocess::{FlatField, GreyMap, box_downsample, centred, fit_grey_map, unclipped};
+use crate::video::{FrameReader, GrayFrame};
+pub use orchard_datasets::formats::Direction;
+
+/// Progress callback: `(frames_done, frames_total)`; `frames_total` is 0 when the
+/// container does not announce its frame count.
+pub type Progress<'a> = &'a (dyn Fn(u64, u64) + Sync);
+
+/// A progress callback that does nothing.
+pub fn no_progress(_done: u64, _total: u64) {}
+
+/// Settings of [`stitch_video`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct StitchConfig {
+    /// Flight direction: the panorama's x grows with row position. By default `Forward`
+    /// (row position grows as the video plays).
+    pub direction: Direction,
+    /// Width of the small frames used for chained motion, pixels. By default 112.
+    pub motion_width_px: usize,
+    /// Keyframe spacing as a fraction of the frame width. By default 0.2.
+    pub keyframe_step_frac: f64,
+    /// Each keyframe is linked to this many following keyframes. By default 3.
+    pub link_span: usize,
+    /// Spacing of the frames composited, as a fraction of the frame width. By default 1/16.
+    pub composite_step_frac: f64,
+    /// Memory for full-resolution frames, bytes. By default 256 MiB.
+    pub full_frame_budget_bytes: usize,
+    /// Keep at least every this many frames at full resolution. By default 4.
+    pub candidate_every: usize,
+    /// Smallest frame accepted, pixels (each side). By default 32.
+    pub min_frame_px: usize,
+    /// Frame size the video must have, when set (e.g. from a manifest). By default `None`.
+    pub expect_size: Option<[usize; 2]>,
+}
+
+impl Default for StitchConfig {
+    fn default() -> Self {
+        Self {
+            direction: Direction::Forward,
+            motion_width_px: 112,
+            keyframe_step_frac: 0.2,
+            link_span: 3,
+            composite_step_frac: 1.0 / 16.0,
+            full_frame_budget_bytes: 256 << 20,
+            candidate_every: 4,
+            min_frame_px: 32,
+            expect_size: None,
+        }
+    }
+}
+
+impl StitchConfig {
+    fn validate(&self) -> Result<(), Error> {
+        let bad = |name: &'static str, reason: String| Err(Error::InvalidConfig { name, reason });
+        if self.motion_width_px < 16 {
+            return bad("motion_width_px", format!("{} < 16", self.motion_width_px));
+        }
+        if !(self.keyframe_step_frac > 0.0 && self.keyframe_step_frac <= 0.5) {
+            return bad(
+                "keyframe_step_frac",
+                format!("{} not in (0, 0.5]", self.keyframe_step_frac),
+            );
+        }
+        if !(self.composite_step_frac > 0.0 && self.composite_step_frac <= 0.5) {
+            return bad(
+                "composite_step_frac",
+                format!("{} not in (0, 0.5]", self.composite_step_frac),
+            );
+        }
+        if self.link_span == 0 || self.candidate_every == 0 {
+            return bad("link_span/candidate_every", "must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// Where one decoded frame lands in the panorama.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrameTransform {
+    /// Index among the decoded frames.
+    pub index: usize,
+    /// Presentation time, seconds since the first frame.
+    #[serde(rename = "t")]
+    pub t_s: f64,
+    /// Whether the frame was a keyframe of the global refinement.
+    pub keyframe: bool,
+    /// Row-major 3x3 homography from frame pixel `(x, y)` to panorama pixel;
+    /// `None` when the frame could not be placed.
+    pub to_panorama: Option<[f64; 9]>,
+}
+
+impl FrameTransform {
+    /// Maps a frame pixel to panorama coordinates.
+    pub fn map(&self, x: f64, y: f64) -> Option<[f64; 2]> {
+        let h = self.to_panorama?;
+        let wz = h[6] * x + h[7] * y + h[8];
+        Some([
+            (h[0] * x + h[1] * y + h[2]) / wz,
+            (h[3] * x + h[4] * y + h[5]) / wz,
+        ])
+    }
+}
+
+/// What [`stitch_video`] found.
+#[derive(Debug, Clone)]
+pub struct StitchResult {
+    /// The video stitched.
+    pub video: PathBuf,
+    /// Frame width, pixels.
+    pub width: usize,
+    /// Frame height, pixels.
+    pub height: usize,
+    /// Frames per second of the video.
+    pub fps: f64,
+    /// The float panorama (gain-compensated grey units, NaN uncovered).
+    pub panorama: Panorama,
+    /// One entry per decoded frame, in order.
+    pub frames: Vec<FrameTransform>,
+    /// Whether the panorama was mirrored so that x grows with row position.
+    pub mirrored: bool,
+    /// Number of keyframes.
+    pub keyframes: usize,
+    /// Number of frames composited.
+    pub composited: usize,
+    /// Median and maximum residual of the accepted keyframe links after the
+    /// global refinement, pixels (a consistency check of the registration).
+    pub link_residual_px: [f64; 2],
+    /// Links rejected (prediction mismatch, weak peak or graph outliers).
+    pub rejected_links: usize,
+    /// Problems met (lost frames, rejected links, weak motion estimates).
+    pub warnings: Vec<String>,
+}
+
+impl StitchResult {
+    /// Panorama x of the first frame's image centre (anchors [`crate::geometry::RowGeometry`]).
+    pub fn first_centre_x_px(&self) -> f64 {
+        self.frame_centre(0).map_or(0.0, |c| c[0])
+    }
+
+    /// Panorama position of frame `index`'s image centre.
+    pub fn frame_centre(&self, index: usize) -> Option<[f64; 2]> {
+        let c = (
+            (self.width as f64 - 1.0) / 2.0,
+            (self.height as f64 - 1.0) / 2.0,
+        );
+        self.frames.get(index)?.map(c.0, c.1)
+    }
+
+    /// The `frames.json` document of FORMATS.md section 4.
+    pub fn frames_json(&self, ft_per_px: Option<f64>) -> serde_json::Value {
+        serde_json::json!({
+            "video": self.video.display().to_string(),
+            "width": self.width,
+            "height": self.height,
+            "fps": self.fps,
+            "panorama_size": [self.panorama.width, self.panorama.height],
+            "ft_per_px": ft_per_px,
+            "mirrored": self.mirrored,
+            "keyframes": self.keyframes,
+            "frames": self.frames,
+            "warnings": self.warnings,
+        })
+    }
+
+    /// Writes `frames.json`.
+    ///
+    /// # Errors
+    /// [`Error::Json`] or [`Error::Io`].
+    pub fn write_frames_json(
+        &self,
+        path: impl AsRef<Path>,
+        ft_per_px: Option<f64>,
+    ) -> Result<(), Error> {
+        let text = serde_json::to_string_pretty(&self.frames_json(ft_per_px))?;
+        std::fs::write(path, text)?;
+        Ok(())
+    }
+}
+
+/// Minimum phase-correlation peak for a small-frame motion estimate.
+const MIN_CHAIN_RESPONSE: f64 = 0.03;
+/// Largest plausible motion between consecutive frames, fraction of the width.
+const MAX_STEP_FRAC: f64 = 0.2;
+/// Half window of the median that replaces a rejected motion estimate, frames.
+const MOTION_MEDIAN_HALF: usize = 7;
+/// Minimum phase-correlation peak for a keyframe link.
+const MIN_LINK_RESPONSE: f64 = 0.02;
+/// A keyframe link may correct the chained prediction by at most this, pixels
+/// (plus a share of the chained distance, see `LINK_TOLERANCE_FRAC`).
+const LINK_TOLERANCE_PX: f64 = 4.0;
+/// Share of the chained distance a link may correct.
+const LINK_TOLERANCE_FRAC: f64 = 0.3;
+/// Smallest overlap of a link, fraction of the frame width.
+const MIN_LINK_OVERLAP_FRAC: f64 = 0.35;
+/// Weight of the chained motion between consecutive keyframes (keeps the graph connected).
+const CHAIN_LINK_WEIGHT: f64 = 0.02;
+/// Links with a residual above this after the first solve are dropped, pixels.
+const MAX_LINK_RESIDUAL_PX: f64 = 1.5;
+/// Radius of the blur whose removal leaves the fine fixed pattern, small-frame pixels.
+const SMALL_FLAT_BLUR_PX: usize = 4;
+/// Sampling step of the grey-level fit on overlaps, pixels.
+const GREY_SAMPLE_STEP: usize = 2;
+
+/// Stitches one row video into a panorama.
+///
+/// # Arguments
+/// * `path` - the video.
+/// * `config` - settings; `StitchConfig::default()` suits FLIR Vue Pro R row videos.
+/// * `progress` - called with `(frames decoded, frames announced)`.
+///
+/// # Errors
+/// Video errors ([`Error::VideoOpen`], [`Error::NoFrames`], ...), [`Error::BadVideo`]
+/// for frames too small or of an unexpected size, [`Error::InvalidConfig`].
+///
+/// # Example
+/// ```no_run
+/// use orchard_pipeline::stitch::{stitch_video, StitchConfig, no_progress};
+/// let result = stitch_video("A-inspection.mp4", &StitchConfig::default(), &no_progress)?;
+/// result.panorama.write_tiff("panorama.tiff")?;
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn stitch_video(
+    path: impl AsRef<Path>,
+    config: &StitchConfig,
+    progress: Progress<'_>,
+) -> Result<StitchResult, Error> {
+    config.validate()?;
+    let path = path.as_ref();
+    let mut reader = FrameReader::open(path)?;
+    let (w, h) = (reader.width(), reader.height());
+    if w < config.min_frame_px || h < config.min_frame_px {
+        return Err(Error::BadVideo {
+            path: path.to_path_buf(),
+            reason: format!(
+                "frames are {w}x{h}, at least {0}x{0} needed",
+                config.min_frame_px
+            ),
+        });
+    }
+    if let Some([ew, eh]) = config.expect_size
+        && (ew, eh) != (w, h)
+    {
+        return Err(Error::BadVideo {
+            path: path.to_path_buf(),
+            reason: format!("frames are {w}x{h}, expected {ew}x{eh}"),
+        });
+    }
+    let decoded = decode(&mut reader, config, progress)?;
+    let mut warnings: Vec<String> = reader.warnings().to_vec();
+    let mut result = stitch_decoded(path, &decoded, config, &mut warnings)?;
+    result.fps = reader.fps();
+    result.warnings = warnings;
+    Ok(result)
+}
+
+/// Everything kept from the streaming pass.
+struct Decoded {
+    w: usize,
+    h: usize,
+    factor: usize,
+    sw: usize,
+    sh: usize,
+    times: Vec<f64>,
+    small: Vec<Vec<u8>>,
+    small_flat: Vec<f32>,
+    /// Full-resolution frames by index, sorted.
+    full: Vec<(usize, Vec<u8>)>,
+}
+
+fn decode(
+    reader: &mut FrameReader,
+    config: &StitchConfig,
+    progress: Progress<'_>,
+) -> Result<Decoded, Error> {
+    let (w, h) = (reader.width(), reader.height());
+    let factor = (w / config.motion_width_px).max(1);
+    let (sw, sh) = (w / factor, h / factor);
+    let total = reader.frame_count().unwrap_or(0);
+    let frame_bytes = w * h;
+    let mut every = config.candidate_every;
+    if total > 0 {
+        let need = total as usize * frame_bytes;
+        every = every.max(need.div_ceil(config.full_frame_budget_bytes.max(1)));
+    }
+    let mut small = Vec::with_capacity(total as usize);
+    let mut times = Vec::with_capacity(total as usize);
+    let mut flat = FlatField::new(sw, sh);
+    let mut full: Vec<(usize, Vec<u8>)> = Vec::new();
+    let mut frame = GrayFrame {
+        index: 0,
+        t_s: 0.0,
+        width: w,
+        height: h,
+        data: Vec::new(),
+    };
+    let mut last: Option<(usize, Vec<u8>)> = None;
+    while reader.next_frame_into(&mut frame)? {
+        let (s, _, _) = box_downsample(&frame.data, w, h, factor);
+        flat.add(&centred(&s));
+        small.push(s);
+        times.push(frame.t_s);
+        if frame.index % every == 0 {
+            full.push((frame.index, frame.data.clone()));
+            if full.len() * frame_bytes > config.full_frame_budget_bytes {
+                // Unknown length and over budget: keep every other candidate.
+                every *= 2;
+                full.retain(|(i, _)| i % every == 0);
+            }
+            last = None;
+        } else {
+            match &mut last {
+                Some((i, buf)) => {
+                    *i = frame.index;
+                    buf.copy_from_slice(&frame.data);
+                }
+                None => last = Some((frame.index, frame.data.clone())),
+            }
+        }
+        if frame.index % 16 == 0 {
+            progress(frame.index as u64 + 1, total);
+        }
+    }
+    progress(small.len() as u64, total.max(small.len() as u64));
+    if let Some(l) = last {
+        // The last frame is always available at full resolution (coverage of the row's end).
+        full.push(l);
+    }
+    Ok(Decoded {
+        w,
+        h,
+        factor,
+        sw,
+        sh,
+        times,
+        small,
+        small_flat: flat.fine_pattern(SMALL_FLAT_BLUR_PX),
+        full,
+    })
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let m = v.len() / 2;
+    let (_, x, _) = v.select_nth_unstable_by(m, f64::total_cmp);
+    *x
+}
+
+/// Motion between consecutive small frames, in full-resolution pixels of
+/// content displacement (`d[i]`: content moves by `d[i]` from frame i-1 to i; `d[0] = 0`).
+fn chained_motion(d: &Decoded, warnings: &mut Vec<String>) -> Result<Vec<[f64; 2]>, Error> {
+    let n = d.small.len();
+    let prep = |i: usize| -> Vec<f32> {
+        let mut s = centred(&d.small[i]);
+        for (v, f) in s.iter_mut().zip(&d.small_flat) {
+            *v -= f;
+        }
+        s
+    };
+    let est: Vec<Option<[f64; 2]>> = (1..n)
+        .into_par_iter()
+        .map(|i| -> Result<Option<[f64; 2]>, Error> {
+            let s = phase_shift(&prep(i - 1), &prep(i), d.sw, d.sh)?;
+            let max_step = MAX_STEP_FRAC * d.sw as f64;
+            if s.response < MIN_CHAIN_RESPONSE || s.dx.abs() > max_step || s.dy.abs() > max_step {
+                return Ok(None);
+            }
+            Ok(Some([s.dx * d.factor as f64, s.dy * d.factor as f64]))
+        })
+        .collect::<Result<_, _>>()?;
+    let bad = est.iter().filter(|e| e.is_none()).count();
+    if bad > 0 {
+        warnings.push(format!(
+            "{bad} of {} frame-to-frame motion estimates were weak and replaced by the local median motion",
+            n.saturating_sub(1)
+        ));
+    }
+    let mut out = vec![[0.0; 2]; n];
+    for i in 1..n {
+        out[i] = match est[i - 1] {
+            Some(m) => m,
+            None => {
+                let lo = (i - 1).saturating_sub(MOTION_MEDIAN_HALF);
+                let hi = (i - 1 + MOTION_MEDIAN_HALF + 1).min(n - 1);
+                let good: Vec<[f64; 2]> = est[lo..hi].iter().flatten().copied().collect();
+                let mut xs: Vec<f64> = good.iter().map(|g| g[0]).collect();
+                let mut ys: Vec<f64> = good.iter().map(|g| g[1]).collect();
+                [median(&mut xs), median(&mut ys)]
+            }
+        };
+    }
+    Ok(out)
+}
+
+/// Full-resolution centred frame minus the fine flat field.
+fn prep_full(data: &[u8], flat: &[f32]) -> Vec<f32> {
+    let mut s = centred(data);
+    for (v, f) in s.iter_mut().zip(flat) {
+        *v -= f;
+    }
+    s
+}
+
+/// Measures `pos[b] - pos[a]` (frame placement, full-res pixels) given the
+/// prediction, by phase correlation of the predicted overlap. `None` when the
+/// overlap is too small or the peak is weak.
+fn measure_link(
+    a: &[f32],
+    b: &[f32],
+    w: usize,
+    h: usize,
+    pred: [f64; 2],
+) -> Result<Option<([f64; 2], f64)>, Error> {
+    let (sx, sy) = (pred[0].round() as isize, pred[1].round() as isize);
+    let ow = w as isize - sx.abs();
+    let oh = h as isize - sy.abs();
+    if (ow as f64) < MIN_LINK_OVERLAP_FRAC * w as f64 || oh < (h as isize) / 2 {
+        return Ok(None);
+    }
+    let (ow, oh) = (ow as usize, oh as usize);
+    // Frame a pixel x shows the point frame b shows at x - pred.
+    let (ax0, bx0) = if sx >= 0 {
+        (sx as usize, 0)
+    } else {
+        (0, (-sx) as usize)
+    };
+    let (ay0, by0) = if sy >= 0 {
+        (sy as usize, 0)
+    } else {
+        (0, (-sy) as usize)
+    };
+    let crop = |src: &[f32], x0: usize, y0: usize| -> Vec<f32> {
+        let mut out = Vec::with_capacity(ow * oh);
+        for y in y0..y0 + oh {
+            out.extend_from_slice(&src[y * w + x0..y * w + x0 + ow]);
+        }
+        out
+    };
+    let ca = crop(a, ax0, ay0);
+    let cb = crop(b, bx0, by0);
+    let s = phase_shift(&ca, &cb, ow, oh)?;
+    if s.response < MIN_LINK_RESPONSE {
+        return Ok(None);
+    }
+    Ok(Some(([sx as f64 - s.dx, sy as f64 - s.dy], s.response)))
+}
+
+fn stitch_decoded(
+    path: &Path,
+    d: &Decoded,
+    config: &StitchConfig,
+    warnings: &mut Vec<String>,
+) -> Result<StitchResult, Error> {
+    let (w, h) = (d.w, d.h);
+    let n = d.small.len();
+    // 2. Chained motion -> chained placement c[i] (placement = -content motion).
+    let motion = chained_motion(d, warnings)?;
+    let mut chain = vec![[0.0f64; 2]; n];
+    for i in 1..n {
+        chain[i] = [
+            chain[i - 1][0] - motion[i][0],
+            chain[i - 1][1] - motion[i][1],
+        ];
+    }
+    // Full-resolution flat field from the kept frames.
+    let mut flat_full = FlatField::new(w, h);
+    for (_, f) in &d.full {
+        flat_full.add(&centred(f));
+    }
+    let flat_mean = flat_full.fine_pattern(SMALL_FLAT_BLUR_PX * d.factor);
+    // 3. Keyframes among the full-resolution frames.
+    let step = config.keyframe_step_frac * w as f64;
+    let mut keys: Vec<usize> = Vec::new(); // positions in d.full
+    for (k, (i, _)) in d.full.iter().enumerate() {
+        match keys.last() {
+            None => keys.push(k),
+            Some(&last) => {
+                let j = d.full[last].0;
+                let dist = (chain[*i][0] - chain[j][0]).hypot(chain[*i][1] - chain[j][1]);
+                if dist >= step || k + 1 == d.full.len() {
+                    keys.push(k);
+                }
+            }
+        }
+    }
+    let key_frames: Vec<usize> = keys.iter().map(|&k| d.full[k].0).collect();
+    let nk = keys.len();
+    let prepped: Vec<Vec<f32>> = keys
+        .par_iter()
+        .map(|&k| prep_full(&d.full[k].1, &flat_mean))
+        .collect();
+    // Links.
+    let pairs: Vec<(usize, usize)> = (0..nk)
+        .flat_map(|a| ((a + 1)..(a + 1 + config.link_span).min(nk)).map(move |b| (a, b)))
+        .collect();
+    let measured: Vec<Option<graph::Link>> = pairs
+        .par_iter()
+        .map(|&(a, b)| -> Result<Option<graph::Link>, Error> {
+            let (ia, ib) = (key_frames[a], key_frames[b]);
+            let pred = [chain[ib][0] - chain[ia][0], chain[ib][1] - chain[ia][1]];
+            let Some((m, resp)) = measure_link(&prepped[a], &prepped[b], w, h, pred)? else {
+                return Ok(None);
+            };
+            let tol = LINK_TOLERANCE_PX + LINK_TOLERANCE_FRAC * pred[0].hypot(pred[1]);
+            if (m[0] - pred[0]).hypot(m[1] - pred[1]) > tol {
+                return Ok(None);
+            }
+            Ok(Some(graph::Link {
+                from: a,
+                to: b,
+                delta: m,
+                weight: resp.clamp(0.05, 1.0),
+            }))
+        })
+        .collect::<Result<_, _>>()?;
+    let mut rejected = measured.iter().filter(|m| m.is_none()).count();
+    let mut links: Vec<graph::Link> = measured.into_iter().flatten().collect();
+    let chain_links: Vec<graph::Link> = (1..nk)
+        .map(|b| {
+            let (ia, ib) = (key_frames[b - 1], key_frames[b]);
+            graph::Link {
+                from: b - 1,
+                to: b,
+                delta: [chain[ib][0] - chain[ia][0], chain[ib][1] - chain[ia][1]],
+                weight: CHAIN_LINK_WEIGHT,
+            }
+        })
+        .collect();
+    let init: Vec<[f64; 2]> = key_frames.iter().map(|&i| chain[i]).collect();
+    let solve = |links: &[graph::Link]| {
+        let mut all = links.to_vec();
+        all.extend_from_slice(&chain_links);
+        graph::solve(nk, &all, &init)
+    };
+    let mut key_pos = solve(&links);
+    let res = graph::residuals(&key_pos, &links);
+    let before = links.len();
+    links = links
+        .into_iter()
+        .zip(&res)
+        .filter(|(_, r)| **r <= MAX_LINK_RESIDUAL_PX)
+        .map(|(l, _)| l)
+        .collect();
+    if links.len() < before {
+        rejected += before - links.len();
+        key_pos = solve(&links);
+    }
+    let mut res = graph::residuals(&key_pos, &links);
+    let link_residual_px = [
+        median(&mut res.clone()),
+        res.iter().copied().fold(0.0, f64::max),
+    ];
+    res.clear();
+    if rejected > 0 {
+        warnings.push(format!(
+            "{rejected} of {} keyframe links rejected (weak peak, mismatch with the motion or graph outlier)",
+            pairs.len()
+        ));
+    }
+    // Keyframes with no measured link at all rely on the chained motion.
+    let mut linked = vec![false; nk];
+    for l in &links {
+        linked[l.from] = true;
+        linked[l.to] = true;
+    }
+    let unlinked = if nk > 1 {
+        linked.iter().filter(|l| !**l).count()
+    } else {
+        0
+    };
+    if unlinked > 0 {
+        warnings.push(format!("{unlinked} of {nk} keyframes have no verified link; their placement uses the chained motion"));
+    }
+    // 5. Every frame: chain corrected linearly between keyframes.
+    let mut pos = chain.clone();
+    let corr: Vec<[f64; 2]> = (0..nk)
+        .map(|k| {
+            let i = key_frames[k];
+            [key_pos[k][0] - chain[i][0], key_pos[k][1] - chain[i][1]]
+        })
+        .collect();
+    let mut seg = 0;
+    for (i, p) in pos.iter_mut().enumerate() {
+        while seg + 1 < nk && key_frames[seg + 1] <= i {
+            seg += 1;
+        }
+        let c = if i <= key_frames[0] {
+            corr[0]
+        } else if seg + 1 >= nk {
+            corr[nk - 1]
+        } else {
+            let (a, b) = (key_frames[seg], key_frames[seg + 1]);
+            let t = (i - a) as f64 / (b - a) as f64;
+            [
+                corr[seg][0] + t * (corr[seg + 1][0] - corr[seg][0]),
+                corr[seg][1] + t * (corr[seg + 1][1] - corr[seg][1]),
+            ]
+        };
+        p[0] += c[0];
+        p[1] += c[1];
+    }
+    // 6-7. Frames to composite, their grey maps, the composite.
+    let comp_step = config.composite_step_frac * w as f64;
+    let mut comp: Vec<usize> = Vec::new(); // positions in d.full
+    for (k, (i, _)) in d.full.iter().enumerate() {
+        let take = match comp.last() {
+            None => true,
+            Some(&l) => {
+                let j = d.full[l].0;
+                (pos[*i][0] - pos[j][0]).hypot(pos[*i][1] - pos[j][1]) >= comp_step
+                    || k + 1 == d.full.len()
+            }
+        };
+        if take {
+            comp.push(k);
+        }
+    }
+    let pattern = flat_full.along_row_pattern();
+    let patterns: Vec<Vec<f32>> = comp.iter().map(|_| pattern.clone()).collect();
+    // Relative maps: frame c -> frame c-1 grey levels.
+    let rel: Vec<Option<GreyMap>> = (1..comp.len())
+        .into_par_iter()
+        .map(|c| {
+            let (ka, kb) = (comp[c - 1], comp[c]);
+            let (ia, ib) = (d.full[ka].0, d.full[kb].0);
+            let m = [pos[ib][0] - pos[ia][0], pos[ib][1] - pos[ia][1]];
+            let (fa, fb) = (&d.full[ka].1, &d.full[kb].1);
+            let (mut from, mut to) = (Vec::new(), Vec::new());
+            for y in (0..h).step_by(GREY_SAMPLE_STEP) {
+                for x in (0..w).step_by(GREY_SAMPLE_STEP) {
+                    let vb = fb[y * w + x];
+                    if !unclipped(vb) {
+                        continue;
+                    }
+                    let (xa, ya) = (x as f64 + m[0], y as f64 + m[1]);
+                    if let Some(va) = composite::sample_u8(fa, w, h, xa, ya) {
+                        let pa = composite::sample_f32(&patterns[c - 1], w, h, xa, ya) as f32;
+                        from.push(vb as f32 - patterns[c][y * w + x]);
+                        to.push(va as f32 - pa);
+                    }
+                }
+            }
+            fit_grey_map(&from, &to)
+        })
+        .collect();
+    let failed = rel.iter().filter(|r| r.is_none()).count();
+    if failed > 0 {
+        warnings.push(format!(
+            "{failed} grey-level (AGC) fits failed; those frames keep the previous gain"
+        ));
+    }
+    let mut greys = vec![GreyMap::IDENTITY; comp.len()];
+    for c in 1..comp.len() {
+        greys[c] = match rel[c - 1] {
+            Some(r) => greys[c - 1].compose(&r),
+            None => greys[c - 1],
+        };
+    }
+    // Panorama frame.
+    let xmin = pos
+        .iter()
+        .map(|p| p[0])
+        .fold(f64::INFINITY, f64::min)
+        .floor();
+    let ymin = pos
+        .iter()
+        .map(|p| p[1])
+        .fold(f64::INFINITY, f64::min)
+        .floor();
+    let xmax = pos.iter().map(|p| p[0]).fold(f64::NEG_INFINITY, f64::max);
+    let ymax = pos.iter().map(|p| p[1]).fold(f64::NEG_INFINITY, f64::max);
+    let pano_w = (xmax - xmin).ceil() as usize + w;
+    let pano_h = (ymax - ymin).ceil() as usize + h;
+    let placed: Vec<composite::Placed<'_>> = comp
+        .iter()
+        .zip(greys)
+        .zip(patterns)
+        .map(|((&k, grey), pattern_grey)| {
+            let i = d.full[k].0;
+            composite::Placed {
+                data: &d.full[k].1,
+                pos: [pos[i][0] - xmin, pos[i][1] - ymin],
+                grey,
+                pattern_grey,
+            }
+        })
+        .collect();
+    let mut panorama = composite::composite(&placed, w, h, pano_w, pano_h);
+    // 8. Orientation.
+    let moving_right = pos[n - 1][0] >= pos[0][0];
+    let mirrored = moving_right != (config.direction == Direction::Forward);
+    if mirrored {
+        composite::mirror(&mut panorama);
+    }
+    let is_key: std::collections::HashSet<usize> = key_frames.iter().copied().collect();
+    let frames = (0..n)
+        .map(|i| {
+            let (tx, ty) = (pos[i][0] - xmin, pos[i][1] - ymin);
+            let hmat = if mirrored {
+                [
+                    -1.0,
+                    0.0,
+                    (pano_w - 1) as f64 - tx,
+                    0.0,
+                    1.0,
+                    ty,
+                    0.0,
+                    0.0,
+                    1.0,
+                ]
+            } else {
+                [1.0, 0.0, tx, 0.0, 1.0, ty, 0.0, 0.0, 1.0]
+            };
+            FrameTransform {
+                index: i,
+                t_s: d.times[i],
+                keyframe: is_key.contains(&i),
+                to_panorama: Some(hmat),
+            }
+        })
+        .collect();
+    Ok(StitchResult {
+        video: path.to_path_buf(),
+        width: w,
+        height: h,
+        fps: 0.0,
+        panorama,
+        frames,
+        mirrored,
+        keyframes: nk,
+        composited: comp.len(),
+        link_residual_px,
+        rejected_links: rejected,
+        warnings: Vec::new(),
+    })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,231 @@
+//! Stitching sweeps with known motion: a procedural canopy and a real photograph.
+
+use super::*;
+use crate::synth::{Scene, SweepConfig, SweepTruth, sweep_video};
+
+/// Offset + scale least-squares fit of `est ≈ a + b * truth`; returns (b, max |residual|).
+fn fit_offset_scale(truth: &[f64], est: &[f64]) -> (f64, f64) {
+    let n = truth.len() as f64;
+    let (mt, me) = (truth.iter().sum::<f64>() / n, est.iter().sum::<f64>() / n);
+    let stt: f64 = truth.iter().map(|t| (t - mt).powi(2)).sum();
+    let ste: f64 = truth
+        .iter()
+        .zip(est)
+        .map(|(t, e)| (t - mt) * (e - me))
+        .sum();
+    let b = ste / stt;
+    let a = me - b * mt;
+    let max = truth
+        .iter()
+        .zip(est)
+        .map(|(t, e)| (e - a - b * t).abs())
+        .fold(0.0, f64::max);
+    (b, max)
+}
+
+struct Scored {
+    scale: f64,
+    max_err_px: f64,
+    max_err_y_px: f64,
+    grey_rms: f64,
+}
+
+/// Scores a stitch against the sweep truth: along-row placement after one
+/// offset+scale fit, vertical placement, and the panorama's grey levels against
+/// the scene seen through the first frame's AGC.
+fn score(res: &StitchResult, truth: &SweepTruth, scene: &Scene, cfg: &SweepConfig) -> Scored {
+    let sign = if res.mirrored { -1.0 } else { 1.0 };
+    let tx: Vec<f64> = truth.corner_px.iter().map(|c| c[0]).collect();
+    let ex: Vec<f64> = res
+        .frames
+        .iter()
+        .map(|f| sign * f.map(0.0, 0.0).unwrap()[0])
+        .collect();
+    let (scale, max_err_px) = fit_offset_scale(&tx, &ex);
+    let ty: Vec<f64> = truth.corner_px.iter().map(|c| c[1]).collect();
+    let ey: Vec<f64> = res
+        .frames
+        .iter()
+        .map(|f| f.map(0.0, 0.0).unwrap()[1])
+        .collect();
+    let oy = ey.iter().zip(&ty).map(|(e, t)| e - t).sum::<f64>() / ty.len() as f64;
+    let max_err_y_px = ey
+        .iter()
+        .zip(&ty)
+        .map(|(e, t)| (e - t - oy).abs())
+        .fold(0.0, f64::max);
+    // Grey levels: panorama pixel -> scene point via frame 0's transform.
+    let f0 = &res.frames[0];
+    let h = f0.to_panorama.unwrap();
+    let (g0, o0) = truth.agc[0];
+    let c0 = truth.corner_px[0];
+    let (mut se, mut n) = (0.0, 0usize);
+    for py in (10..res.panorama.height - 10).step_by(7) {
+        for px in (10..res.panorama.width - 10).step_by(7) {
+            let v = res.panorama.at(px, py) as f64;
+            if !v.is_finite() {
+                continue;
+            }
+            // Invert x_p = h0 * x + h2 (h0 = +-1), y_p = y + h5.
+            let fx = (px as f64 - h[2]) / h[0];
+            let fy = py as f64 - h[5];
+            let sx = (c0[0] + fx) * cfg.scene_px_per_frame_px;
+            let sy = (c0[1] + fy) * cfg.scene_px_per_frame_px;
+            let want = g0 * (scene.sample_at(sx, sy) as f64 - 128.0) + 128.0 + o0;
+            if !(8.0..247.0).contains(&want) {
+                continue;
+            }
+            se += (v - want).powi(2);
+            n += 1;
+        }
+    }
+    Scored {
+        scale,
+        max_err_px,
+        max_err_y_px,
+        grey_rms: (se / n.max(1) as f64).sqrt(),
+    }
+}
+
+fn run(
+    scene: &Scene,
+    cfg: &SweepConfig,
+    direction: Direction,
+) -> Result<(StitchResult, Scored), Error> {
+    let dir = tempfile::tempdir()?;
+    let path = dir.path().join("sweep.mp4");
+    let truth = sweep_video(scene, cfg, &path, 30.0)?;
+    let config = StitchConfig {
+        direction,
+        ..StitchConfig::default()
+    };
+    let res = stitch_video(&path, &config, &no_progress)?;
+    let s = score(&res, &truth, scene, cfg);
+    eprintln!(
+        "keyframes {} composited {} link residual {:?} rejected {} warnings {:?} scale {} max {} maxy {} grey {}",
+        res.keyframes,
+        res.composited,
+        res.link_residual_px,
+        res.rejected_links,
+        res.warnings,
+        s.scale,
+        s.max_err_px,
+        s.max_err_y_px,
+        s.grey_rms
+    );
+    for i in (0..res.frames.len()).step_by(50) {
+        eprintln!(
+            "{i} est {:?} truth {:?}",
+            res.frames[i].map(0.0, 0.0),
+            truth.corner_px[i]
+        );
+    }
+    Ok((res, s))
+}
+
+#[test]
+fn procedural_canopy_with_strong_agc_fpn_and_jitter() -> Result<(), Error> {
+    let scene = Scene::canopy(1400, 300, 7);
+    let cfg = SweepConfig {
+        frames: 700,
+        speed_px: 1.45,
+        agc_gain: 0.3,
+        agc_offset: 20.0,
+        fpn_sd: 4.0,
+        noise_sd: 2.0,
+        jitter_y_px: 4.0,
+        jitter_x_px: 1.5,
+        seed: 11,
+        ..SweepConfig::default()
+    };
+    let (res, s) = run(&scene, &cfg, Direction::Forward)?;
+    assert_eq!(res.frames.len(), cfg.frames);
+    assert!(
+        res.frames.iter().all(|f| f.to_panorama.is_some()),
+        "every frame placed"
+    );
+    assert!(!res.mirrored);
+    assert!((s.scale - 1.0).abs() < 0.005, "scale {}", s.scale);
+    assert!(
+        s.max_err_px < 1.5,
+        "max along-row error {} px",
+        s.max_err_px
+    );
+    assert!(
+        s.max_err_y_px < 1.5,
+        "max vertical error {} px",
+        s.max_err_y_px
+    );
+    assert!(
+        s.grey_rms < 5.0,
+        "panorama grey RMS vs scene {}",
+        s.grey_rms
+    );
+    assert!(res.panorama.coverage() > 0.8);
+    Ok(())
+}
+
+#[test]
+fn real_photograph_sweep_both_directions() -> Result<(), Error> {
+    let scene = Scene::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/real-photo.jpg"
+    ))?;
+    for (speed, direction) in [
+        (1.3, Direction::Forward),
+        (-1.3, Direction::Forward),
+        (1.3, Direction::Reverse),
+    ] {
+        let cfg = SweepConfig {
+            frames: 850,
+            speed_px: speed,
+            seed: 5,
+            ..SweepConfig::default()
+        };
+        let (res, s) = run(&scene, &cfg, direction)?;
+        let want_mirror = (speed < 0.0) == (direction == Direction::Forward);
+        assert_eq!(res.mirrored, want_mirror, "speed {speed} {direction:?}");
+        assert!(
+            (s.scale - 1.0).abs() < 0.005,
+            "speed {speed}: scale {}",
+            s.scale
+        );
+        assert!(
+            s.max_err_px < 1.5,
+            "speed {speed}: max along-row error {} px",
+            s.max_err_px
+        );
+        assert!(s.grey_rms < 6.0, "speed {speed}: grey RMS {}", s.grey_rms);
+    }
+    Ok(())
+}
+
+#[test]
+fn too_small_and_wrong_size_videos_are_rejected() -> Result<(), Error> {
+    let dir = tempfile::tempdir()?;
+    let path = dir.path().join("tiny.mp4");
+    let mut w =
+        crate::video::VideoWriter::create(&path, 16, 16, 30.0, crate::video::VideoCodec::H264)?;
+    for _ in 0..5 {
+        w.write(&[100u8; 256])?;
+    }
+    w.finish()?;
+    assert!(matches!(
+        stitch_video(&path, &StitchConfig::default(), &no_progress),
+        Err(Error::BadVideo { .. })
+    ));
+    let scene = Scene::canopy(600, 300, 1);
+    let cfg = SweepConfig {
+        frames: 20,
+        ..SweepConfig::default()
+    };
+    let p2 = dir.path().join("ok.mp4");
+    sweep_video(&scene, &cfg, &p2, 30.0)?;
+    let strict = StitchConfig {
+        expect_size: Some([640, 512]),
+        ..StitchConfig::default()
+    };
+    let err = stitch_video(&p2, &strict, &no_progress).unwrap_err();
+    assert!(err.to_string().contains("expected 640x512"), "{err}");
+    Ok(())
+}
