@@ -145,6 +145,7 @@ fn coverage_plan_files_and_constraints() {
         "sortie-1.waypoints",
         "sortie-1.litchi.csv",
         "sortie-1.kml",
+        "sortie-1.manifest.toml",
         "route.geojson",
     ] {
         golden(&format!("coverage-{name}"), &read(&out.join(name)));
@@ -367,6 +368,10 @@ fn alarms_feed_a_targeted_plan() {
         .collect();
     visited.sort();
     assert_eq!(visited, flagged);
+    // The draft thermal manifests of the sorties list every faulty emitter.
+    let manifests: String = (1..=s["sorties"].as_array().map_or(0, Vec::len))
+        .map(|n| read(&dir.path().join(format!("t/sortie-{n}.manifest.toml"))))
+        .collect();
     // Each faulty emitter of the truth is one of its section's listed emitters.
     let truth = read(&dir.path().join("sim/truth.csv"));
     for l in truth.lines().skip(1) {
@@ -383,6 +388,11 @@ fn alarms_feed_a_targeted_plan() {
                     .split(' ')
                     .any(|e| e == f[4]),
                 "{line} vs {l}"
+            );
+            assert!(
+                manifests.contains(&format!("id = \"{}\"", f[4])),
+                "{} not in the manifests",
+                f[4]
             );
         }
     }

@@ -21,7 +21,8 @@ pub struct RouteArgs {
 enum RouteCommand {
     /// Plan the sorties for ORCHARD.toml: full coverage, or only the sections
     /// flagged in an alarms file. Writes sortie-N.{plan,waypoints,litchi.csv,kml},
-    /// route.geojson, summary.json, map.svg and map.png into DIR.
+    /// a draft thermal manifest sortie-N.manifest.toml, route.geojson,
+    /// summary.json, map.svg and map.png into DIR.
     Plan {
         /// The orchard description (FORMATS.md section 6).
         orchard: PathBuf,
@@ -146,7 +147,7 @@ fn remove_stale(out: &Path, sorties: usize) -> anyhow::Result<()> {
         let Some((num, ext)) = rest.split_once('.') else {
             continue;
         };
-        let known = ["plan", "waypoints", "litchi.csv", "kml"].contains(&ext);
+        let known = ["plan", "waypoints", "litchi.csv", "kml", "manifest.toml"].contains(&ext);
         if known && num.parse::<usize>().is_ok_and(|n| n > sorties) {
             std::fs::remove_file(e.path())
                 .with_context(|| format!("removing stale {}", e.path().display()))?;
@@ -194,6 +195,10 @@ pub fn run_route(args: RouteArgs) -> anyhow::Result<ExitCode> {
             export::litchi_csv(&plan, s)?.as_bytes(),
         )?;
         write_atomic(&with("kml"), export::kml(&plan, s).as_bytes())?;
+        write_atomic(
+            &with("manifest.toml"),
+            export::thermal_manifest(&plan, &o, s).as_bytes(),
+        )?;
         pb.inc(1);
     }
     remove_stale(&out, plan.sorties.len())?;

@@ -719,6 +719,72 @@ pub fn summary(plan: &Plan) -> Value {
     })
 }
 
+/// A draft thermal flight manifest for the sortie (FORMATS.md section 1), so that
+/// `orchard inspect` of the sortie's videos names the emitters: one `[[row]]` per
+/// filmed leg with `start_ft` at the leg's entry, `direction` as flown, the
+/// standoff along the camera axis, and explicit `[[row.emitters]]`: the three
+/// manifolds of every filmed section (ids from [`section_emitters`](crate::route::section_emitters)),
+/// placed `L/3` apart from `L/6` into the section (`L` = section length). Video
+/// paths are placeholders `<row>-<leg>-{baseline,inspection}.mp4` to fill in.
+pub fn thermal_manifest(plan: &Plan, orchard: &Orchard, sortie: &Sortie) -> String {
+    let cfg = &orchard.config;
+    let standoff = (cfg.flight.altitude_ft - cfg.flight.canopy_ft).hypot(cfg.flight.offset_ft);
+    let mut s = format!(
+        "# Draft flight manifest for `orchard inspect` (FORMATS.md section 1), sortie {}.\n\
+         # Replace the video paths with the sortie's recordings.\n\n\
+         [camera]\nmodel = \"flir-vue-pro-r-336\"\nhfov_deg = {:?}\npalette = \"white-hot\"\n",
+        sortie.index, cfg.camera.hfov_deg
+    );
+    let mut seen: Vec<&str> = Vec::new();
+    for (n, leg) in sortie.legs.iter().enumerate() {
+        let Some(ri) = orchard.row_index(&leg.row) else {
+            continue;
+        };
+        let row = &orchard.rows[ri];
+        let l = row.section_length_ft;
+        let len = row.length_ft();
+        let (lo, hi) = (
+            leg.sections.first().copied().unwrap_or(1),
+            leg.sections.last().copied().unwrap_or(1),
+        );
+        let start_ft = if leg.reversed {
+            (f64::from(hi) * l).min(len)
+        } else {
+            f64::from(lo - 1) * l
+        };
+        let id = if seen.contains(&leg.row.as_str()) {
+            format!("{}.{}", leg.row, n + 1)
+        } else {
+            leg.row.clone()
+        };
+        seen.push(&leg.row);
+        s += &format!(
+            "\n[[row]]\nid = \"{id}\"\nemitter = \"hadar-7110\"\nbaseline = \"{r}-{k}-baseline.mp4\"\n\
+             inspection = \"{r}-{k}-inspection.mp4\"\nstandoff_ft = {:?}\nstart_ft = {:?}\ndirection = \"{}\"\n",
+            round(standoff, 3),
+            round(start_ft, 3),
+            if leg.reversed { "reverse" } else { "forward" },
+            r = leg.row,
+            k = n + 1,
+        );
+        for &k in &leg.sections {
+            for (j, e) in crate::route::model::section_emitters(&leg.row, k)
+                .iter()
+                .enumerate()
+            {
+                let pos = f64::from(k - 1) * l + (j as f64 + 0.5) * l / 3.0;
+                if pos < len {
+                    s += &format!(
+                        "\n  [[row.emitters]]\n  id = \"{e}\"\n  position_ft = {:?}\n",
+                        round(pos, 3)
+                    );
+                }
+            }
+        }
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -844,6 +910,47 @@ mod tests {
                 42.8735,
                 epsilon = 1e-7
             );
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn thermal_manifest_names_the_section_emitters() -> Result<(), Error> {
+        let o = Orchard::new(
+            OrchardConfig::from_toml(include_str!("../../data/ORCHARD.toml"), "t")?,
+            Path::new("."),
+        )?;
+        for p in plans()? {
+            for s in &p.sorties {
+                let text = thermal_manifest(&p, &o, s);
+                let v: toml::Value =
+                    toml::from_str(&text).map_err(|e| Error::Plot(e.to_string()))?;
+                let rows = v["row"].as_array().cloned().unwrap_or_default();
+                assert_eq!(rows.len(), s.legs.len());
+                for (r, leg) in rows.iter().zip(&s.legs) {
+                    let ids: Vec<String> = r["emitters"]
+                        .as_array()
+                        .cloned()
+                        .unwrap_or_default()
+                        .iter()
+                        .map(|e| e["id"].as_str().unwrap_or("").to_string())
+                        .collect();
+                    let want: Vec<String> = leg
+                        .sections
+                        .iter()
+                        .flat_map(|&k| crate::route::section_emitters(&leg.row, k))
+                        .filter(|e| ids.contains(e))
+                        .collect();
+                    assert_eq!(ids, want);
+                    assert!(!ids.is_empty());
+                    let dir = r["direction"].as_str().unwrap_or("");
+                    assert_eq!(dir == "reverse", leg.reversed);
+                    // The leg's entry is at start_ft along the row.
+                    let row = &o.rows[o.row_index(&leg.row).unwrap_or(0)];
+                    let start = r["start_ft"].as_float().unwrap_or(-1.0);
+                    assert_relative_eq!(row.start.dist(leg.entry), start, epsilon = 1e-2);
+                }
+            }
         }
         Ok(())
     }
