@@ -428,4 +428,59 @@ mod tests {
         assert!(with_rc_filter(&rc, 0.0).is_err());
         Ok(())
     }
+
+    /// Table 2.3 of the study: real zero of the HIL-ID models, columns
+    /// SPSHI p=0.6, 0.3, FTSHI p=0.6, 0.3, BTSHI p=0.6, 0.3; rows C = 1, 3.3, 10, 47, 100 uF.
+    const TABLE_2_3: [[f64; 6]; 5] = [
+        [-0.45, -0.25, -0.32, -0.21, -0.62, -0.29],
+        [-0.46, -0.25, -0.32, -0.21, -0.64, -0.30],
+        [-0.49, -0.27, -0.34, -0.22, -0.67, -0.32],
+        [-0.95, -0.35, -0.58, -0.30, -0.99, -0.42],
+        [-1.05, -0.55, -0.74, -0.46, -1.70, -0.65],
+    ];
+
+    #[test]
+    fn table_2_3_is_reproduced_except_three_documented_entries() -> Result<(), Error> {
+        let sys = parse_tf("(s-5)*(s^2+1)/((s+2)*(s+1)*(s^2+2*s+5))")?.to_ss()?;
+        let study = hil_study(&sys, &HilConfig::default())?;
+        // (row, column) pairs that REPRODUCTION.md explains as not reproduced.
+        let exceptions = [(3, 0), (3, 2), (4, 2)];
+        for (row, c_uf) in [1.0, 3.3, 10.0, 47.0, 100.0].iter().enumerate() {
+            for (col, (hold, duty)) in [
+                (Hold::Spshi, 0.6),
+                (Hold::Spshi, 0.3),
+                (Hold::Ftshi, 0.6),
+                (Hold::Ftshi, 0.3),
+                (Hold::Btshi, 0.6),
+                (Hold::Btshi, 0.3),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let case = study
+                    .cases
+                    .iter()
+                    .find(|k| k.hold == hold && k.duty == duty && k.capacitance_uf == *c_uf)
+                    .ok_or(Error::Numerical {
+                        what: "missing case".into(),
+                    })?;
+                let z = case.identified_real_zero.unwrap_or(f64::NAN);
+                let err = (z - TABLE_2_3[row][col]).abs();
+                if exceptions.contains(&(row, col)) {
+                    assert!(
+                        err > 0.05,
+                        "{hold} p={duty} C={c_uf}: now reproduced ({z}), update the docs"
+                    );
+                } else {
+                    // The thesis rounds to 0.01 and its rig adds ~0.02 of its own (see Table 2.2).
+                    assert!(
+                        err <= 0.021,
+                        "{hold} p={duty} C={c_uf}: {z} vs {}",
+                        TABLE_2_3[row][col]
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
 }
