@@ -19,7 +19,8 @@
 //!
 //! # Accuracy and cost
 //! Replaying the f64 simulation's 150 000 encoder readings of the 300 s SIP protocol
-//! through [`SipController`] reproduces its commands to better than 1e-3 V (test
+//! through [`SipController`] reproduces its commands to 1.7e-5 V worst case, within the stated tolerance of
+//! 1e-4 V (test
 //! `tests/matches_f64.rs`). [`ops_per_step`] counts the floating-point operations of
 //! one [`DualLoop`] step; the SIP's full step ([`SIP_OPS_PER_STEP`], N = 4, M = 1, plus
 //! the two velocity filters) is 36 on an outer-sampling tick and 28 otherwise. With soft-float f32 on a Cortex-M0+ at roughly 30-80 cycles per operation

@@ -6,7 +6,7 @@ use orchard_controls::sim::sip::{SipConfig, simulate};
 use orchard_shi_embedded::{HoldKind, ShiWaveform, SipController};
 
 /// The stated tolerance on the command [V].
-const TOLERANCE_V: f32 = 1e-3;
+const TOLERANCE_V: f32 = 1e-4;
 
 fn check(
     hold: Hold,

@@ -698,4 +698,28 @@ mod tests {
         assert_abs_diff_eq!(angle.unwrap_or(0.0), 3.19, epsilon = 1e-2);
         Ok(())
     }
+
+    #[test]
+    fn zoh_angle_path_becomes_minimum_phase_at_0_89_s() -> Result<(), Error> {
+        // Fig. 3.6's ZOH line starts at 0.89 s. Under a constant hold the angle path
+        // keeps a structural zero at z = 1 (its DC gain is 0); its other zeros enter
+        // the unit circle at 0.8904 s, the thesis' value.
+        let d = design(&SipParams::default(), INNER_Q_DIAG, INNER_R)?;
+        let sys = d.closed_loop.select_output(1)?;
+        let largest_other = |t: f64| -> Result<f64, Error> {
+            let dt = crate::discretize::zoh_c2d(&sys, t)?;
+            let z = crate::zeros::transmission_zeros(&dt)?;
+            assert!(
+                z.iter().any(|z| (z - 1.0).norm() < 1e-6),
+                "structural zero at 1"
+            );
+            Ok(z.iter()
+                .map(|z| z.norm())
+                .filter(|m| (m - 1.0).abs() > 1e-6)
+                .fold(0.0, f64::max))
+        };
+        assert!(largest_other(0.885)? > 1.0);
+        assert!(largest_other(0.895)? < 1.0);
+        Ok(())
+    }
 }
