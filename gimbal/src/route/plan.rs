@@ -1094,4 +1094,47 @@ mod tests {
         assert!(e.as_deref().is_some_and(|e| e.contains("\"Q\"")), "{e:?}");
         Ok(())
     }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+        /// Whatever the orchard, battery and wind: every sortie fits its battery,
+        /// coverage flies every row once, targeted plans film exactly the flagged
+        /// sections; a refusal names a leg that truly does not fit.
+        #[test]
+        fn plans_respect_battery_and_visit_exactly(
+            rows in 1usize..40,
+            battery in 8.0f64..30.0,
+            wind in 0.0f64..10.0,
+            nflag in 0usize..60,
+            seed in 0u64..1_000_000,
+        ) {
+            let o = orchard(rows, battery).map_err(|e| proptest::test_runner::TestCaseError::fail(e.to_string()))?;
+            let total: usize = o.rows.iter().map(|r| r.sections as usize).sum();
+            let flags = random_flags(&o, nflag.min(total), seed);
+            for targeted in [false, true] {
+                let r = if targeted { plan_targeted(&o, &flags, wind) } else { plan_coverage(&o, wind) };
+                match r {
+                    Err(Error::LegTooLong { needed_s, budget_s, .. }) => {
+                        proptest::prop_assert!(needed_s > budget_s);
+                    }
+                    Err(e) => proptest::prop_assert!(false, "unexpected error {e}"),
+                    Ok(p) => {
+                        for s in &p.sorties {
+                            check_sortie(&p.flight, s);
+                            proptest::prop_assert!(s.legs.len() <= MAX_LEGS_PER_SORTIE);
+                        }
+                        let mut got: Vec<String> = p.sorties.iter().flat_map(|s| s.section_ids()).collect();
+                        got.sort();
+                        let mut want: Vec<String> = if targeted {
+                            flags.iter().map(|f| section_id(&f.row, f.section)).collect()
+                        } else {
+                            o.rows.iter().flat_map(|r| (1..=r.sections).map(|k| section_id(&r.id, k))).collect()
+                        };
+                        want.sort();
+                        proptest::prop_assert_eq!(got, want);
+                    }
+                }
+            }
+        }
+    }
 }
