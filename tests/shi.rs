@@ -412,3 +412,44 @@ fn bad_input_is_a_clear_error() {
         "LO:HI:N",
     );
 }
+
+#[test]
+fn identify_from_a_csv_round_trip() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let csv = dir.path().join("exp.csv");
+    let c = csv.to_str().expect("utf-8");
+    let sim = json(&[
+        "sysid",
+        "qmarkov",
+        "--tf",
+        EX2,
+        "--hold",
+        "spshi",
+        "--period",
+        "0.5",
+        "--duty",
+        "0.3",
+        "--prbs-order",
+        "9",
+        "--out",
+        c,
+        "--json",
+    ]);
+    let id = json(&[
+        "sysid", "identify", "--data", c, "--period", "0.5", "--order", "2", "--json",
+    ]);
+    assert_eq!(id["samples"], 2 * 511);
+    let a = abs_sorted(&id["identified"]["zeros"]);
+    let b = abs_sorted(&sim["analytic"]["zeros"]);
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x - y).abs() < 1e-6, "{a:?} vs {b:?}");
+    }
+    std::fs::write(&csv, "k,u\n0,1\n").expect("write");
+    fails_with(
+        &[
+            "sysid", "identify", "--data", c, "--period", "0.5", "--order", "2", "--json",
+        ],
+        "column",
+    );
+}

@@ -279,6 +279,30 @@ enum SysidCommand {
         /// Seed of the noise.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Also write the simulated experiment as CSV (`k,u,y`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// q-Markov COVER (and ERA) identification from measured data (CSV with columns u,y).
+    Identify {
+        /// CSV file with a header and columns `u` and `y` (other columns are ignored).
+        #[arg(long)]
+        data: PathBuf,
+        /// Sampling period of the data in seconds.
+        #[arg(long, allow_hyphen_values = true)]
+        period: f64,
+        /// Model order.
+        #[arg(long)]
+        order: usize,
+        /// Number of Markov/covariance parameters matched (q).
+        #[arg(long)]
+        q: Option<usize>,
+        /// Estimate a direct feedthrough D (by default D = 0, a strictly proper model).
+        #[arg(long)]
+        feedthrough: bool,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -507,6 +531,7 @@ pub fn run_sysid(args: SysidArgs) -> anyhow::Result<ExitCode> {
             q,
             noise,
             seed,
+            out,
             json: _,
         } => {
             let sys = load_plant(&plant)?;
@@ -521,6 +546,9 @@ pub fn run_sysid(args: SysidArgs) -> anyhow::Result<ExitCode> {
                 ..sysid::Experiment::default()
             };
             let data = sysid::simulate_experiment(&sys, &exp)?;
+            if let Some(path) = &out {
+                write_io_csv(path, &data.u, &data.y)?;
+            }
             let order = order.unwrap_or(sys.order());
             let q = q.unwrap_or(sysid::default_q(order));
             // A strictly proper plant gives strictly proper DT systems: fix D = 0.
@@ -558,6 +586,50 @@ pub fn run_sysid(args: SysidArgs) -> anyhow::Result<ExitCode> {
                 "identified": summary(&model)?,
                 "era": summary(&era)?,
                 "analytic": summary(&analytic)?,
+            }))?;
+        }
+        SysidCommand::Identify {
+            data,
+            period,
+            order,
+            q,
+            feedthrough,
+            json: _,
+        } => {
+            if !(period.is_finite() && period > 0.0) {
+                bail!("sampling period must be a positive finite number of seconds, got {period}");
+            }
+            let (u, y) = read_io_csv(&data)?;
+            let ft = if feedthrough {
+                sysid::Feedthrough::Estimate
+            } else {
+                sysid::Feedthrough::Zero
+            };
+            let q = q.unwrap_or(sysid::default_q(order));
+            let model = sysid::qmarkov_cover_with(&u, &y, order, q, period, ft)?;
+            let era = sysid::era_with(&u, &y, order, period, ft)?;
+            let summary = |s: &StateSpace| -> anyhow::Result<Value> {
+                let p = s.try_poles()?;
+                let z = zeros::transmission_zeros(s)?;
+                Ok(json!({
+                    "poles": complex_json(&p),
+                    "poles_abs": p.iter().map(|v| v.norm()).collect::<Vec<_>>(),
+                    "zeros": complex_json(&z),
+                    "zeros_abs": z.iter().map(|v| v.norm()).collect::<Vec<_>>(),
+                    "minimum_phase": zeros::is_minimum_phase(s)?,
+                }))
+            };
+            print_json(&json!({
+                "samples": u.len(),
+                "period_s": period,
+                "order": order,
+                "q": q,
+                "Ad": matrix_json(&model.a),
+                "Bd": matrix_json(&model.b),
+                "Cd": matrix_json(&model.c),
+                "Dd": matrix_json(&model.d),
+                "identified": summary(&model)?,
+                "era": summary(&era)?,
             }))?;
         }
     }
@@ -651,4 +723,42 @@ fn region_json(r: &orchard_controls::region::Region) -> Value {
         "largest_duty_by_period": r.largest_duty_by_period,
         "period_intervals_by_duty": r.period_intervals_by_duty,
     })
+}
+
+fn write_io_csv(path: &Path, u: &[f64], y: &[f64]) -> anyhow::Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(["k", "u", "y"])?;
+    for (k, (a, b)) in u.iter().zip(y).enumerate() {
+        w.write_record([k.to_string(), a.to_string(), b.to_string()])?;
+    }
+    let bytes = w.into_inner().context("writing CSV")?;
+    super::util::write_atomic(path, &bytes)
+}
+
+fn read_io_csv(path: &Path) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
+    let mut r =
+        csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+    let headers = r
+        .headers()
+        .with_context(|| format!("reading the header of {}", path.display()))?
+        .clone();
+    let col = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h.trim() == name)
+            .with_context(|| format!("{}: no column {name:?} (need u and y)", path.display()))
+    };
+    let (iu, iy) = (col("u")?, col("y")?);
+    let (mut u, mut y) = (Vec::new(), Vec::new());
+    for (line, rec) in r.records().enumerate() {
+        let rec = rec.with_context(|| format!("{}: record {}", path.display(), line + 1))?;
+        let get = |i: usize, name: &str| -> anyhow::Result<f64> {
+            rec.get(i)
+                .and_then(|v| v.trim().parse::<f64>().ok())
+                .with_context(|| format!("{}: record {}: bad {name}", path.display(), line + 1))
+        };
+        u.push(get(iu, "u")?);
+        y.push(get(iy, "y")?);
+    }
+    Ok((u, y))
 }
