@@ -728,7 +728,7 @@ pub fn summary(plan: &Plan) -> Value {
 /// paths are placeholders `<row>-<leg>-{baseline,inspection}.mp4` to fill in.
 pub fn thermal_manifest(plan: &Plan, orchard: &Orchard, sortie: &Sortie) -> String {
     let cfg = &orchard.config;
-    let standoff = (cfg.flight.altitude_ft - cfg.flight.canopy_ft).hypot(cfg.flight.offset_ft);
+    let standoff = (plan.flight.altitude_ft - cfg.flight.canopy_ft).hypot(plan.flight.offset_ft);
     let mut s = format!(
         "# Draft flight manifest for `orchard inspect` (FORMATS.md section 1), sortie {}.\n\
          # Replace the video paths with the sortie's recordings.\n\n\
