@@ -1,6 +1,6 @@
 //! Discrete-time identification from input/output data: q-Markov COVER
 //! (q-Markov COVariance Equivalent Realization, Liu and Skelton; the study's
-//! [51], [52]) and, as a cross-check, the Eigensystem Realization Algorithm (ERA).
+//! \[51\], \[52\]) and, as a cross-check, the Eigensystem Realization Algorithm (ERA).
 //!
 //! # q-Markov COVER as implemented
 //! 1. Markov parameters `h_0..h_L` by least squares on the data,
@@ -70,9 +70,9 @@ impl Default for Experiment {
 /// Sampled input/output data.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IoData {
-    /// The PRBS samples u[k].
+    /// The PRBS samples `u[k]`.
     pub u: Vec<f64>,
-    /// The sampled output y[k] = y(t_k).
+    /// The sampled output `y[k] = y(t_k)`.
     pub y: Vec<f64>,
     /// Sampling period in seconds.
     pub period_s: f64,
