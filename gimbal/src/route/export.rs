@@ -956,6 +956,25 @@ mod tests {
     }
 
     #[test]
+    fn litchi_refuses_more_than_99_waypoints() -> Result<(), Error> {
+        let p = plans()?.remove(0);
+        let mut s = p.sorties[0].clone();
+        let leg = s.legs[0].clone();
+        s.legs = vec![leg; 50];
+        let e = litchi_csv(&p, &s)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            e.contains("100 waypoints") && e.contains("99") && e.contains("Litchi"),
+            "{e}"
+        );
+        s.legs.truncate(49);
+        assert_eq!(litchi_csv(&p, &s)?.lines().count(), 1 + 98);
+        Ok(())
+    }
+
+    #[test]
     fn heading_convention() {
         let o = Xy::default();
         assert_eq!(heading_deg(o, Xy { x: 0.0, y: 1.0 }), 0.0);
