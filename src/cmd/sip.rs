@@ -231,6 +231,9 @@ enum SegwayCommand {
         /// Outer weight gains (each cell also runs with the inner loop only).
         #[arg(long, value_delimiter = ',', default_values_t = G_RD_SWEEP.to_vec(), allow_hyphen_values = true)]
         gain_rd: Vec<f64>,
+        /// Sweep the inner loop only (Table 4.2, Fig. 4.16): ignores --gain-rd.
+        #[arg(long)]
+        inner_only: bool,
         #[command(flatten)]
         opts: SegwaySimOpts,
         /// Write the sweep table as CSV.
@@ -343,18 +346,22 @@ pub fn run_segway(args: SegwayArgs) -> anyhow::Result<ExitCode> {
         SegwayCommand::Tune {
             gain_rc,
             gain_rd,
+            inner_only,
             opts,
             csv,
             plot,
             json,
-        } => segway_tune(
-            &gain_rc,
-            &gain_rd,
-            &opts,
-            csv.as_deref(),
-            plot.as_deref(),
-            json,
-        ),
+        } => {
+            let gain_rd = if inner_only { Vec::new() } else { gain_rd };
+            segway_tune(
+                &gain_rc,
+                &gain_rd,
+                &opts,
+                csv.as_deref(),
+                plot.as_deref(),
+                json,
+            )
+        }
         SegwayCommand::Region {
             gain_rc,
             duty,
@@ -964,7 +971,7 @@ fn segway_tune(
                 c.segment.w_abs_avg_v
             );
         }
-        for row in &table {
+        for row in table.iter().filter(|_| !g_rd.is_empty()) {
             match (
                 row["best_reduction_pct"].as_f64(),
                 row["best_gain_rd"].as_f64(),

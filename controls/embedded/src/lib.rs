@@ -230,8 +230,8 @@ pub struct SipController {
 }
 
 impl SipController {
-    /// Inner gain `k`, voltage limit, velocity-filter cutoff [rad/s], inner period [s],
-    /// and the first readings (cart [m], angle [rad]).
+    /// Inner gain `k`, voltage limit, velocity-filter cutoff \[rad/s\], inner period \[s\],
+    /// and the first readings (cart \[m\], angle \[rad\]).
     pub fn new(k: [f32; 4], limit_v: f32, cutoff_rad_s: f32, ts_s: f32, first: [f32; 2]) -> Self {
         Self {
             dual: DualLoop::new([k], limit_v),
@@ -240,7 +240,7 @@ impl SipController {
         }
     }
 
-    /// One inner tick: cart position [m] and pendulum angle [rad] → voltage [V].
+    /// One inner tick: cart position \[m\] and pendulum angle \[rad\] → voltage \[V\].
     pub fn step(&mut self, cart_m: f32, angle_rad: f32) -> f32 {
         let x = [
             cart_m,

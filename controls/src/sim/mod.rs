@@ -25,13 +25,13 @@ pub struct Segment {
     pub label: String,
     /// Duty cycle of the outer hold, `None` for the inner-loop-only segment.
     pub duty: Option<f64>,
-    /// Mean absolute cart displacement [mm].
+    /// Mean absolute cart displacement \[mm\].
     pub x_abs_avg_mm: f64,
-    /// Mean absolute total control voltage [V].
+    /// Mean absolute total control voltage \[V\].
     pub u_abs_avg_v: f64,
-    /// Mean absolute outer (SHI) voltage [V].
+    /// Mean absolute outer (SHI) voltage \[V\].
     pub w_abs_avg_v: f64,
-    /// Mean absolute pendulum / body pitch angle [deg].
+    /// Mean absolute pendulum / body pitch angle \[deg\].
     pub angle_abs_avg_deg: f64,
     /// Segway only: the outer weight gain G_Rd of the segment.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -41,15 +41,15 @@ pub struct Segment {
 /// Decimated time series of a run (SI units).
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct Trace {
-    /// Time [s].
+    /// Time \[s\].
     pub t_s: Vec<f64>,
-    /// Cart displacement [m].
+    /// Cart displacement \[m\].
     pub x_m: Vec<f64>,
-    /// Pendulum / body pitch angle [rad].
+    /// Pendulum / body pitch angle \[rad\].
     pub angle_rad: Vec<f64>,
-    /// Total control voltage [V] (first motor for the Segway).
+    /// Total control voltage \[V\] (first motor for the Segway).
     pub u_v: Vec<f64>,
-    /// Outer-loop SHI voltage [V].
+    /// Outer-loop SHI voltage \[V\].
     pub w_v: Vec<f64>,
 }
 
@@ -80,7 +80,7 @@ pub(crate) fn segment_stats(
     }
 }
 
-/// −3 dB bandwidth [Hz] of the SISO path `c (sI − A)⁻¹ b` of a stable system: the
+/// −3 dB bandwidth \[Hz\] of the SISO path `c (sI − A)⁻¹ b` of a stable system: the
 /// lowest frequency above the magnitude's maximum where it has fallen to `1/√2` of
 /// that maximum (for a low-pass path the maximum is the DC gain, so this is the usual
 /// bandwidth; for a band-pass path, such as the stabilised pendulum angle whose DC gain

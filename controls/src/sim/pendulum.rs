@@ -19,16 +19,16 @@
 
 use nalgebra::DMatrix;
 
-/// Standard gravity [m/s²].
+/// Standard gravity \[m/s²\].
 pub const GRAVITY_M_S2: f64 = 9.81;
 
 /// Which physical quantity the linear model takes as its input.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum InputModel {
-    /// Motor driving force `F` [N] (the model printed as (3.36)).
+    /// Motor driving force `F` \[N\] (the model printed as (3.36)).
     Force,
-    /// Motor terminal voltage `u` [V], back-EMF included (the model of (3.39)).
+    /// Motor terminal voltage `u` \[V\], back-EMF included (the model of (3.39)).
     Voltage,
 }
 
@@ -48,37 +48,37 @@ pub enum FrictionModel {
 /// module docs). All SI units.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SipParams {
-    /// Motor armature resistance `R_m` [Ω]. Default 2.6.
+    /// Motor armature resistance `R_m` \[Ω\]. Default 2.6.
     pub rm_ohm: f64,
-    /// Motor torque constant `K_t` [N m/A]. Default 7.68e-3 (see module docs).
+    /// Motor torque constant `K_t` \[N m/A\]. Default 7.68e-3 (see module docs).
     pub kt_nm_per_a: f64,
-    /// Motor back-EMF constant `K_m` [V s/rad]. Default 7.68e-3.
+    /// Motor back-EMF constant `K_m` \[V s/rad\]. Default 7.68e-3.
     pub km_v_s_per_rad: f64,
     /// Motor efficiency `eta_m`. Default 1.
     pub eta_m: f64,
-    /// Rotor moment of inertia `J_m` [kg m²]. Default 3.9e-7.
+    /// Rotor moment of inertia `J_m` \[kg m²\]. Default 3.9e-7.
     pub jm_kg_m2: f64,
     /// Gearbox ratio `K_g`. Default 3.71.
     pub kg: f64,
     /// Gearbox efficiency `eta_g`. Default 1.
     pub eta_g: f64,
-    /// Motor pinion radius `r_m` [m]. Default 6.35e-3.
+    /// Motor pinion radius `r_m` \[m\]. Default 6.35e-3.
     pub r_pinion_m: f64,
-    /// Equivalent viscous damping at the cart `B_eq` [N s/m]. Default 5.4.
+    /// Equivalent viscous damping at the cart `B_eq` \[N s/m\]. Default 5.4.
     pub beq_n_s_per_m: f64,
-    /// Viscous damping at the pendulum pivot `B_p` [N m s/rad]. Default 0.0024.
+    /// Viscous damping at the pendulum pivot `B_p` \[N m s/rad\]. Default 0.0024.
     pub bp_n_m_s_per_rad: f64,
-    /// Pivot to centre of mass `l_p` [m]. Default 0.3302.
+    /// Pivot to centre of mass `l_p` \[m\]. Default 0.3302.
     pub lp_m: f64,
-    /// Pendulum moment of inertia about its centre of mass `J_p` [kg m²]. Default 7.88e-3.
+    /// Pendulum moment of inertia about its centre of mass `J_p` \[kg m²\]. Default 7.88e-3.
     pub jp_kg_m2: f64,
-    /// Pendulum mass `M_p` [kg]. Default 0.23.
+    /// Pendulum mass `M_p` \[kg\]. Default 0.23.
     pub mp_kg: f64,
-    /// Cart mass `M_c` [kg]. Default 0.94.
+    /// Cart mass `M_c` \[kg\]. Default 0.94.
     pub mc_kg: f64,
     /// Coulomb friction coefficient `mu`. Default 1.45 (the thesis' fitted value).
     pub mu: f64,
-    /// Gravity [m/s²]. Default 9.81.
+    /// Gravity \[m/s²\]. Default 9.81.
     pub g_m_s2: f64,
 }
 
@@ -116,24 +116,24 @@ impl SipParams {
         }
     }
 
-    /// Cart mass plus the reflected rotor inertia `M_c + eta_g K_g² J_m / r_m²` [kg].
+    /// Cart mass plus the reflected rotor inertia `M_c + eta_g K_g² J_m / r_m²` \[kg\].
     pub fn cart_equivalent_mass_kg(&self) -> f64 {
         self.mc_kg
             + self.eta_g * self.kg * self.kg * self.jm_kg_m2 / (self.r_pinion_m * self.r_pinion_m)
     }
 
-    /// Force per volt `eta_g eta_m K_g K_t / (R_m r_m)` [N/V] of (3.29).
+    /// Force per volt `eta_g eta_m K_g K_t / (R_m r_m)` \[N/V\] of (3.29).
     pub fn force_per_volt(&self) -> f64 {
         self.eta_g * self.eta_m * self.kg * self.kt_nm_per_a / (self.rm_ohm * self.r_pinion_m)
     }
 
-    /// Back-EMF damping `eta_g eta_m K_g² K_t K_m / (R_m r_m²)` [N s/m] of (3.29).
+    /// Back-EMF damping `eta_g eta_m K_g² K_t K_m / (R_m r_m²)` \[N s/m\] of (3.29).
     pub fn back_emf_damping_n_s_per_m(&self) -> f64 {
         self.eta_g * self.eta_m * self.kg * self.kg * self.kt_nm_per_a * self.km_v_s_per_rad
             / (self.rm_ohm * self.r_pinion_m * self.r_pinion_m)
     }
 
-    /// Coulomb friction force magnitude `mu (M_c + M_p) g` [N] of (3.17)-(3.18).
+    /// Coulomb friction force magnitude `mu (M_c + M_p) g` \[N\] of (3.17)-(3.18).
     pub fn coulomb_force_n(&self) -> f64 {
         self.mu * (self.mc_kg + self.mp_kg) * self.g_m_s2
     }

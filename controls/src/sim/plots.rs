@@ -34,8 +34,8 @@ fn series(label: &str, points: Vec<(f64, f64)>, color: (u8, u8, u8), markers: bo
     }
 }
 
-/// Time series of a protocol run: cart displacement [mm], angle [deg], total and
-/// outer voltage [V] (Figs. 3.10-3.13, 4.19). `angle_name` names the angle panel.
+/// Time series of a protocol run: cart displacement \[mm\], angle \[deg\], total and
+/// outer voltage \[V\] (Figs. 3.10-3.13, 4.19). `angle_name` names the angle panel.
 ///
 /// # Errors
 /// [`Error::Plot`] from the backend or a bad extension.

@@ -3,7 +3,7 @@
 //! inner LQR_c / outer SPSHI-DLQR design of section 4.5.
 //!
 //! State `[x, xdot, theta, thetadot, phi, phidot]` (m, m/s, rad, rad/s, rad, rad/s);
-//! inputs `[u_L, u_R]` [V].
+//! inputs `[u_L, u_R]` \[V\].
 //!
 //! # Which model the printed numbers belong to
 //! The printed (4.32) is **not** (4.31) evaluated at Table 4.1 (see REPRODUCTION.md):
@@ -33,36 +33,36 @@ pub enum SegwayModel {
 /// Physical parameters of the mini Segway (Table 4.1), SI units.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SegwayParams {
-    /// Motor back-EMF constant `K_e` [V s/rad]. Default 0.027.
+    /// Motor back-EMF constant `K_e` \[V s/rad\]. Default 0.027.
     pub ke_v_s_per_rad: f64,
-    /// Motor torque constant `K_τ` [N m/A]. Default 0.23.
+    /// Motor torque constant `K_τ` \[N m/A\]. Default 0.23.
     pub km_nm_per_a: f64,
-    /// Motor resistance `R_m` [Ω]. Default 4.8.
+    /// Motor resistance `R_m` \[Ω\]. Default 4.8.
     pub rm_ohm: f64,
-    /// Motor shaft viscous friction `K_f` [N m s/rad]. Default 0.001.
+    /// Motor shaft viscous friction `K_f` \[N m s/rad\]. Default 0.001.
     pub kf_nm_s_per_rad: f64,
-    /// Wheel moment of inertia `I_w` [kg m²]. Default 4.09e-5.
+    /// Wheel moment of inertia `I_w` \[kg m²\]. Default 4.09e-5.
     pub iw_kg_m2: f64,
-    /// Body pitch moment of inertia `I_p` [kg m²]. Default 0.0012.
+    /// Body pitch moment of inertia `I_p` \[kg m²\]. Default 0.0012.
     pub ip_kg_m2: f64,
-    /// Axle to body centre of mass `l` [m]. Default 0.02.
+    /// Axle to body centre of mass `l` \[m\]. Default 0.02.
     pub l_m: f64,
-    /// Wheel mass `m_w` [kg]. Default 0.0492.
+    /// Wheel mass `m_w` \[kg\]. Default 0.0492.
     pub mw_kg: f64,
-    /// Body mass `m_p` [kg]. Default 0.7197.
+    /// Body mass `m_p` \[kg\]. Default 0.7197.
     pub mp_kg: f64,
-    /// Wheel radius `r` [m]. Default 0.034.
+    /// Wheel radius `r` \[m\]. Default 0.034.
     pub r_m: f64,
-    /// Half track width `h` [m]. Default 0.086.
+    /// Half track width `h` \[m\]. Default 0.086.
     pub h_m: f64,
-    /// Coulomb friction torque per wheel [N m] (gearbox/tyre), regularised with
+    /// Coulomb friction torque per wheel \[N m\] (gearbox/tyre), regularised with
     /// [`COULOMB_SMOOTHING_M_S`]. Default 0.01.
     pub coulomb_nm: f64,
-    /// Gravity [m/s²]. Default 9.81.
+    /// Gravity \[m/s²\]. Default 9.81.
     pub g_m_s2: f64,
 }
 
-/// Wheel-rim speed over which the Coulomb torque ramps up (`tanh(v / v0)`) [m/s]; keeps
+/// Wheel-rim speed over which the Coulomb torque ramps up (`tanh(v / v0)`) \[m/s\]; keeps
 /// the 1 kHz RK4 integration non-stiff.
 pub const COULOMB_SMOOTHING_M_S: f64 = 0.005;
 
@@ -128,7 +128,7 @@ impl SegwayParams {
             + 2.0 * self.mw_kg * self.h_m * self.h_m
     }
 
-    /// Motor damping `K_τ K_e / R_m + K_f` [N m s/rad] (with or without `K_f`).
+    /// Motor damping `K_τ K_e / R_m + K_f` \[N m s/rad\] (with or without `K_f`).
     fn damping(&self, with_kf: bool) -> f64 {
         self.km_nm_per_a * self.ke_v_s_per_rad / self.rm_ohm
             + if with_kf { self.kf_nm_s_per_rad } else { 0.0 }

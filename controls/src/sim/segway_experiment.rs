@@ -34,11 +34,11 @@ pub const G_RC_SWEEP: [f64; 7] = [0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2];
 pub const G_RD_SWEEP: [f64; 5] = [0.3, 0.5, 0.7, 0.9, 1.1];
 /// Encoder counts per wheel revolution.
 pub const ENCODER_COUNTS_PER_REV: f64 = 1320.0;
-/// Motor supply limit [V].
+/// Motor supply limit \[V\].
 pub const VOLTAGE_LIMIT_V: f64 = 12.0;
-/// Body pitch beyond which the robot has fallen [rad].
+/// Body pitch beyond which the robot has fallen \[rad\].
 const FALLEN_RAD: f64 = std::f64::consts::FRAC_PI_4;
-/// Cart excursion beyond which a run counts as unbounded [m].
+/// Cart excursion beyond which a run counts as unbounded \[m\].
 const RUNAWAY_M: f64 = 5.0;
 
 /// The inner-loop design.
@@ -55,7 +55,7 @@ pub struct SegwayDesign {
 }
 
 impl SegwayDesign {
-    /// −3 dB bandwidths [Hz] of the stabilised cart-displacement and pitch paths for a
+    /// −3 dB bandwidths \[Hz\] of the stabilised cart-displacement and pitch paths for a
     /// common-mode input ([`crate::sim::bandwidth_hz`]).
     pub fn bandwidths_hz(&self) -> [Option<f64>; 2] {
         let b = DMatrix::from_fn(6, 1, |i, _| self.b[(i, 0)] + self.b[(i, 1)]);
@@ -136,29 +136,29 @@ pub struct SegwayConfig {
     pub g_rd: Vec<f64>,
     /// Outer hold. Default SPSHI.
     pub hold: Hold,
-    /// Outer period [s]. Default 0.2.
+    /// Outer period \[s\]. Default 0.2.
     pub period_s: f64,
     /// Outer duty cycle. Default 0.2.
     pub duty: f64,
-    /// Inner rate [Hz]. Default 100.
+    /// Inner rate \[Hz\]. Default 100.
     pub inner_rate_hz: f64,
     /// Plant steps per inner tick. Default 10 (1 kHz).
     pub plant_substeps: usize,
-    /// Segment length [s]. Default 30.
+    /// Segment length \[s\]. Default 30.
     pub segment_s: f64,
     /// IMU model. Default [`Mpu6050::default`].
     pub imu: Mpu6050,
-    /// Complementary-filter time constant [s]. Default 0.49: the classic 0.98 / 0.02
+    /// Complementary-filter time constant \[s\]. Default 0.49: the classic 0.98 / 0.02
     /// weights at 100 Hz (our reading of the thesis' "Ts = 0.02"; taken as a 0.02 s time
     /// constant the accelerometer dominates and the simulated loop chatters).
     pub cf_tau_s: f64,
     /// Encoder counts per wheel revolution; 0 disables quantisation. Default 1320.
     pub encoder_counts: f64,
-    /// Cutoff of the wheel-velocity filters [rad/s]. Default 2π·10.
+    /// Cutoff of the wheel-velocity filters \[rad/s\]. Default 2π·10.
     pub velocity_cutoff_rad_s: f64,
-    /// Motor voltage limit [V]. Default 12.
+    /// Motor voltage limit \[V\]. Default 12.
     pub voltage_limit_v: f64,
-    /// Initial pitch [rad]. Default 2 deg.
+    /// Initial pitch \[rad\]. Default 2 deg.
     pub theta0_rad: f64,
     /// Noise seed. Default 6.
     pub seed: u64,
@@ -203,7 +203,7 @@ pub struct SegwayRun {
     pub inner_gain: Vec<Vec<f64>>,
     /// Segments: inner loop only, then one per G_Rd.
     pub segments: Vec<Segment>,
-    /// Best reduction of |x|avg against the inner-loop-only segment [%].
+    /// Best reduction of |x|avg against the inner-loop-only segment \[%\].
     pub best_reduction_pct: f64,
     /// Whether the robot stayed up and bounded for the whole run.
     pub stable: bool,

@@ -79,15 +79,15 @@ pub fn hold_tick_average(shape: &HoldShape, tau0_s: f64, tau1_s: f64) -> f64 {
 /// the sampled bandwidth.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Mpu6050 {
-    /// Standard deviation of the gyro rate noise per sample [rad/s]. Default 0.0012.
+    /// Standard deviation of the gyro rate noise per sample \[rad/s\]. Default 0.0012.
     pub gyro_noise_rad_s: f64,
-    /// Constant gyro bias [rad/s]. Default 0.01 (0.57 deg/s, within the ±20 deg/s ZRO spec after calibration).
+    /// Constant gyro bias \[rad/s\]. Default 0.01 (0.57 deg/s, within the ±20 deg/s ZRO spec after calibration).
     pub gyro_bias_rad_s: f64,
-    /// Standard deviation of each accelerometer axis per sample [m/s²]. Default 0.028.
+    /// Standard deviation of each accelerometer axis per sample \[m/s²\]. Default 0.028.
     pub accel_noise_m_s2: f64,
-    /// Gyro LSB at ±250 deg/s [rad/s]. Default 1/131 deg/s.
+    /// Gyro LSB at ±250 deg/s \[rad/s\]. Default 1/131 deg/s.
     pub gyro_lsb_rad_s: f64,
-    /// Accelerometer LSB at ±2 g [m/s²]. Default 9.81/16384.
+    /// Accelerometer LSB at ±2 g \[m/s²\]. Default 9.81/16384.
     pub accel_lsb_m_s2: f64,
 }
 
@@ -107,16 +107,16 @@ impl Default for Mpu6050 {
 /// pitch angle (forward `ax`, vertical `az`, body frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ImuReading {
-    /// Pitch rate [rad/s].
+    /// Pitch rate \[rad/s\].
     pub gyro_rad_s: f64,
-    /// Body-x specific force [m/s²].
+    /// Body-x specific force \[m/s²\].
     pub ax_m_s2: f64,
-    /// Body-z specific force [m/s²].
+    /// Body-z specific force \[m/s²\].
     pub az_m_s2: f64,
 }
 
 impl Mpu6050 {
-    /// Reads the sensor for body pitch `theta` [rad], pitch rate `theta_dot` [rad/s] and
+    /// Reads the sensor for body pitch `theta` \[rad\], pitch rate `theta_dot` \[rad/s\] and
     /// horizontal acceleration of the sensor `accel_x_m_s2` (which corrupts the
     /// accelerometer's gravity direction, as on the real robot).
     pub fn read<R: Rng>(
@@ -167,7 +167,7 @@ impl ComplementaryFilter {
         }
     }
 
-    /// One update; returns the angle estimate [rad].
+    /// One update; returns the angle estimate \[rad\].
     pub fn update(&mut self, reading: &ImuReading) -> f64 {
         let acc_angle = reading.ax_m_s2.atan2(reading.az_m_s2);
         self.angle_rad =
@@ -175,7 +175,7 @@ impl ComplementaryFilter {
         self.angle_rad
     }
 
-    /// Current estimate [rad].
+    /// Current estimate \[rad\].
     pub fn angle_rad(&self) -> f64 {
         self.angle_rad
     }

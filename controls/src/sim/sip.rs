@@ -29,9 +29,9 @@ pub const INNER_R: f64 = 0.02;
 pub const OUTER_Q_DIAG: [f64; 4] = [10.0, 1000.0, 1.0, 1.0];
 /// Outer-loop input weight `R_d = 0.02`.
 pub const OUTER_R: f64 = 0.02;
-/// Cart encoder resolution [m] (US Digital E2, section 3.4.1).
+/// Cart encoder resolution \[m\] (US Digital E2, section 3.4.1).
 pub const CART_ENCODER_M: f64 = 0.023e-3;
-/// Pendulum encoder resolution [rad] (0.018 deg).
+/// Pendulum encoder resolution \[rad\] (0.018 deg).
 pub const PENDULUM_ENCODER_RAD: f64 = 0.018 * std::f64::consts::PI / 180.0;
 /// Coulomb friction coefficient fitted so that the simulated inner-loop-only segment
 /// has Table 3.2's |x|avg (16.1 mm vs 16.44 mm): the thesis' 1.45 in
@@ -45,7 +45,7 @@ pub const PROTOCOL_DUTIES: [f64; 5] = [0.2, 0.4, 0.6, 0.8, 1.0];
 pub struct SipDesign {
     /// Voltage-input `A` of the linearisation.
     pub a: DMatrix<f64>,
-    /// Voltage-input `B` [per volt].
+    /// Voltage-input `B` \[per volt\].
     pub b: DMatrix<f64>,
     /// The inner LQR (`u = −K x`; the thesis prints `−K`).
     pub inner: LqrSolution,
@@ -54,7 +54,7 @@ pub struct SipDesign {
 }
 
 impl SipDesign {
-    /// −3 dB bandwidths [Hz] of the stabilised plant's cart and angle paths
+    /// −3 dB bandwidths \[Hz\] of the stabilised plant's cart and angle paths
     /// ([`crate::sim::bandwidth_hz`]).
     pub fn bandwidths_hz(&self) -> [Option<f64>; 2] {
         std::array::from_fn(|k| {
@@ -120,26 +120,26 @@ pub struct SipConfig {
     pub friction: FrictionModel,
     /// Outer hold. Default SPSHI.
     pub hold: Hold,
-    /// Outer period delta [s]. Default 0.3.
+    /// Outer period delta \[s\]. Default 0.3.
     pub period_s: f64,
-    /// Inner-loop rate [Hz]. Default 500.
+    /// Inner-loop rate \[Hz\]. Default 500.
     pub inner_rate_hz: f64,
     /// Plant integration steps per inner tick. Default 2 (1 kHz).
     pub plant_substeps: usize,
-    /// Length of each protocol segment [s]. Default 50.
+    /// Length of each protocol segment \[s\]. Default 50.
     pub segment_s: f64,
     /// Duty cycles of the dual-loop segments after the inner-loop-only one.
     /// Default [`PROTOCOL_DUTIES`].
     pub duties: Vec<f64>,
-    /// Cart encoder resolution [m]; 0 disables. Default [`CART_ENCODER_M`].
+    /// Cart encoder resolution \[m\]; 0 disables. Default [`CART_ENCODER_M`].
     pub cart_resolution_m: f64,
-    /// Pendulum encoder resolution [rad]; 0 disables. Default [`PENDULUM_ENCODER_RAD`].
+    /// Pendulum encoder resolution \[rad\]; 0 disables. Default [`PENDULUM_ENCODER_RAD`].
     pub pendulum_resolution_rad: f64,
-    /// Cutoff of the velocity filters [rad/s]. Default 2π·20.
+    /// Cutoff of the velocity filters \[rad/s\]. Default 2π·20.
     pub velocity_cutoff_rad_s: f64,
-    /// Actuator saturation [V] (Q8-USB/VoltPAQ range). Default 10.
+    /// Actuator saturation \[V\] (Q8-USB/VoltPAQ range). Default 10.
     pub voltage_limit_v: f64,
-    /// Initial pendulum angle [rad]. Default 0.5 deg.
+    /// Initial pendulum angle \[rad\]. Default 0.5 deg.
     pub alpha0_rad: f64,
     /// Outer weights. Default [`OUTER_Q_DIAG`], [`OUTER_R`].
     pub outer_q_diag: [f64; 4],
@@ -163,9 +163,9 @@ pub struct SipConfig {
 /// The controller's input and output at every inner tick of a run.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ControllerIo {
-    /// Quantised `[x_c, alpha]` readings [m, rad].
+    /// Quantised `[x_c, alpha]` readings \[m, rad\].
     pub measurements: Vec<[f64; 2]>,
-    /// Saturated command [V].
+    /// Saturated command \[V\].
     pub commands: Vec<f64>,
 }
 
@@ -206,7 +206,7 @@ pub struct SipRun {
     pub outer_gains: Vec<Vec<f64>>,
     /// Per-segment statistics (first: inner loop only).
     pub segments: Vec<Segment>,
-    /// Best reduction of `|x|avg` against the inner-loop-only segment [%].
+    /// Best reduction of `|x|avg` against the inner-loop-only segment \[%\].
     pub best_reduction_pct: f64,
     /// Whether the pendulum stayed up (|alpha| < 45 deg) for the whole run.
     pub stayed_upright: bool,
@@ -218,7 +218,7 @@ pub struct SipRun {
     pub io: Option<ControllerIo>,
 }
 
-/// Upright test threshold [rad].
+/// Upright test threshold \[rad\].
 const FALLEN_RAD: f64 = std::f64::consts::FRAC_PI_4;
 
 fn check_config(cfg: &SipConfig) -> Result<(), Error> {
