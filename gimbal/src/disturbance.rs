@@ -82,6 +82,9 @@ pub struct BaseMotion {
     on: Disturbances,
     man_amp: [f64; 3],
     man_omega: [f64; 3],
+    /// Manoeuvre phasors `(cos, sin)` of `w t`, advanced by rotation.
+    man_phasor: [(f64, f64); 3],
+    man_rot: [(f64, f64); 3],
     gust_omega: f64,
     gust_q: f64,
     gust_x: [f64; 3],
@@ -141,6 +144,10 @@ impl BaseMotion {
             on,
             man_amp: cfg.maneuver_amp_deg.map(f64::to_radians),
             man_omega: cfg.maneuver_period_s.map(|p| 2.0 * PI / p),
+            man_phasor: [(1.0, 0.0); 3],
+            man_rot: cfg
+                .maneuver_period_s
+                .map(|p| ((2.0 * PI / p * dt).cos(), (2.0 * PI / p * dt).sin())),
             gust_omega,
             gust_q,
             gust_x: [0.0; 3],
@@ -176,7 +183,7 @@ impl BaseMotion {
         if self.on.flight {
             let w2 = self.gust_omega * self.gust_omega;
             for i in 0..3 {
-                let (s, c) = (self.man_omega[i] * self.t).sin_cos();
+                let (c, s) = self.man_phasor[i];
                 let a = self.man_amp[i];
                 let w = self.man_omega[i];
                 let gx = self.gust_x[i];
@@ -239,6 +246,12 @@ impl BaseMotion {
                 self.gust_v[i] += a * dt;
                 self.gust_x[i] += self.gust_v[i] * dt;
             }
+        }
+        for (p, r) in self.man_phasor.iter_mut().zip(&self.man_rot) {
+            let c = p.0 * r.0 - p.1 * r.1;
+            let s = p.1 * r.0 + p.0 * r.1;
+            let n = (c * c + s * s).sqrt();
+            *p = (c / n, s / n);
         }
         for v in &mut self.vib {
             let c = v.c * v.dc - v.s * v.ds;

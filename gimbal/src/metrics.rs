@@ -221,10 +221,10 @@ impl FlightMetrics {
 
 impl Hook for FlightMetrics {
     fn observe(&mut self, o: &Observation) -> bool {
-        if let Some(rec) = self.recording.as_mut() {
-            if self.tick % self.decimate == 0 {
-                rec.push(o);
-            }
+        if let Some(rec) = self.recording.as_mut()
+            && self.tick.is_multiple_of(self.decimate)
+        {
+            rec.push(o);
         }
         self.tick += 1;
         // Phasors advance every sample so their phase stays tied to time.

@@ -240,6 +240,29 @@ pub fn rot_from_angles(a: &Vector3<f64>) -> Matrix3<f64> {
     rz * m
 }
 
+/// The unit quaternion of `Rz(yaw) Rx(roll) Ry(pitch)` from `[roll, pitch, yaw]`.
+#[inline]
+pub fn quat_from_angles(a: &Vector3<f64>) -> nalgebra::UnitQuaternion<f64> {
+    let (sr, cr) = (0.5 * a.x).sin_cos();
+    let (sp, cp) = (0.5 * a.y).sin_cos();
+    let (sy, cy) = (0.5 * a.z).sin_cos();
+    let qz = Quaternion::new(cy, 0.0, 0.0, sy);
+    let qx = Quaternion::new(cr, sr, 0.0, 0.0);
+    let qy = Quaternion::new(cp, 0.0, sp, 0.0);
+    nalgebra::UnitQuaternion::new_unchecked(qz * qx * qy)
+}
+
+/// `A(q)` straight from the relative rotation matrix (no trigonometry):
+/// `sin(roll) = R21`, `cos(roll) sin(pitch) = -R20`, `cos(roll) cos(pitch) = R22`.
+#[inline]
+fn joint_axes_from_rot(r: &Matrix3<f64>) -> Matrix3<f64> {
+    let sr = r[(2, 1)].clamp(-1.0, 1.0);
+    let cr = (1.0 - sr * sr).sqrt().max(1e-9);
+    let sp = -r[(2, 0)] / cr;
+    let cp = r[(2, 2)] / cr;
+    Matrix3::new(cp, 0.0, -sp * cr, 0.0, 1.0, sr, sp, 0.0, cp * cr)
+}
+
 /// The joint-axis matrix `A(q)`: its columns are the roll, pitch and yaw joint
 /// axes in the camera frame, so `w_rel = A q'`.
 #[inline]
@@ -285,7 +308,7 @@ impl Plant {
         let rc = quat_to_rot(&s.att);
         let rel = base.rot.transpose() * rc;
         let q = joint_angles(&rel);
-        let a = joint_axes(&q);
+        let a = joint_axes_from_rot(&rel);
         let a_inv = a.try_inverse().unwrap_or_else(Matrix3::identity);
         let w_rel = s.rate - rc.transpose() * base.rate;
         let qd = a_inv * w_rel;
@@ -433,6 +456,12 @@ mod tests {
         let a = Vector3::new(0.3, -0.5, 0.9);
         let r = rot_from_angles(&a);
         assert_relative_eq!(joint_angles(&r), a, epsilon = 1e-12);
+        assert_relative_eq!(joint_axes_from_rot(&r), joint_axes(&a), epsilon = 1e-12);
+        assert_relative_eq!(
+            quat_from_angles(&a).to_rotation_matrix().into_inner(),
+            r,
+            epsilon = 1e-12
+        );
         // A(q) maps joint rates to the relative body rate: check by finite differences.
         let qd = Vector3::new(0.2, -0.7, 0.4);
         let h = 1e-6;

@@ -290,8 +290,9 @@ where
         .iter()
         .map(|(_, m)| {
             let mut out = Vec::with_capacity(grid.len());
-            let mut off = 0.0;
             let mut prev = m.loop_tf(grid[0]).arg();
+            // Start in (-360, 0] deg so the -180 deg crossings read directly.
+            let mut off = if prev > 0.0 { -2.0 * PI } else { 0.0 };
             for &f in &grid {
                 let a = m.loop_tf(f).arg();
                 if a - prev > PI {

@@ -18,7 +18,8 @@ use crate::estimator::{Estimator, heading_of};
 use crate::filters::Biquad;
 use crate::pid::Controller;
 use crate::plant::{
-    BaseSample, G_MPS2, Plant, PlantParams, joint_angles, joint_axes, quat_to_rot, rot_from_angles,
+    BaseSample, G_MPS2, Plant, PlantParams, joint_angles, joint_axes, quat_from_angles,
+    quat_to_rot, rot_from_angles,
 };
 
 /// A run is declared diverged when the pointing error exceeds this, deg.
@@ -160,7 +161,9 @@ pub fn run_with_params<H: Hook>(
     // Start: camera on the command, at rest; rotors on the joint angles.
     let mut cmd = Command::default();
     hook.command(0.0, &mut cmd);
-    let q0 = UnitQuaternion::from_matrix(&rot_from_angles(&cmd.angles));
+    let q0 = quat_from_angles(&cmd.angles);
+    let mut q_cmd = q0;
+    let mut cmd_angles = cmd.angles;
     plant.state.att = *q0.quaternion();
     let (b_start, _) = base.sample();
     let rel0 = b_start.rot.transpose() * quat_to_rot(&plant.state.att);
@@ -214,7 +217,10 @@ pub fn run_with_params<H: Hook>(
         let corrected = est.update(&gyro, &accel, heading, tc);
         let filtered = ctrl.filter_gyro(&corrected);
         hook.command(t, &mut cmd);
-        let q_cmd = UnitQuaternion::from_matrix(&rot_from_angles(&cmd.angles));
+        if cmd.angles != cmd_angles {
+            q_cmd = quat_from_angles(&cmd.angles);
+            cmd_angles = cmd.angles;
+        }
         let est_err = (est.attitude().inverse() * q_cmd).scaled_axis();
         let rate_cmd = ctrl.rate_command(&est_err, &cmd.rate_ff);
         let mut body = ctrl.rate_loop(&rate_cmd, &filtered);

@@ -264,7 +264,10 @@ impl Hook for TrackHook<'_> {
             self.n += 1.0;
             self.peak_px = self.peak_px.max(e_px.abs());
         }
-        if self.tick % ((0.01 / self.dt).round().max(1.0) as u64) == 0 {
+        if self
+            .tick
+            .is_multiple_of((0.01 / self.dt).round().max(1.0) as u64)
+        {
             self.series.push([
                 t,
                 self.target.to_degrees(),

@@ -4,7 +4,7 @@ use nalgebra::Vector3;
 use serde_json::json;
 
 use crate::Error;
-use crate::config::{AxisGains, GimbalConfig};
+use crate::config::{AxisGains, GimbalConfig, NotchConfig};
 use crate::disturbance::Disturbances;
 use crate::sim::{Hook, Observation, RunOptions, run};
 
@@ -16,6 +16,8 @@ const RELAY_NM: f64 = 0.01;
 const HYSTERESIS_RAD_S: f64 = 0.005;
 /// Length of the relay experiment, s; the first third is discarded.
 const RELAY_S: f64 = 1.2;
+/// Quality factor of the notch placed at the first relay frequency.
+const NOTCH_Q: f64 = 2.0;
 /// Angle-loop gain as a fraction of the ultimate frequency.
 const ANGLE_PER_WU: f64 = 1.0 / 20.0;
 
@@ -57,8 +59,14 @@ impl Hook for RelayHook {
 ///
 /// # Errors
 /// [`Error::Tuning`] when no sustained oscillation forms.
-pub fn relay_experiment(cfg: &GimbalConfig, axis: usize) -> Result<(f64, f64), Error> {
-    let c = isolate(cfg, axis, &safe_gains());
+pub fn relay_experiment(
+    cfg: &GimbalConfig,
+    axis: usize,
+    notches: &[NotchConfig],
+) -> Result<(f64, f64), Error> {
+    let mut g = safe_gains();
+    g.notches = notches.to_vec();
+    let c = isolate(cfg, axis, &g);
     let mut h = RelayHook {
         axis,
         out: RELAY_NM,
@@ -115,7 +123,16 @@ pub(super) fn tune(
     axis: usize,
     rule: RelayRule,
 ) -> Result<(AxisGains, serde_json::Value), Error> {
-    let (ku, pu) = relay_experiment(cfg, axis)?;
+    // First experiment: with the gyro on the camera (non-collocated), the
+    // relay locks onto the bracket resonance, where the phase first reaches
+    // -180 deg. A second experiment with a notch there finds the rigid loop's
+    // ultimate point (set by latency), which the PID rule is applied to.
+    let (ku1, pu1) = relay_experiment(cfg, axis, &[])?;
+    let notch = NotchConfig {
+        freq_hz: sig4(1.0 / pu1),
+        q: NOTCH_Q,
+    };
+    let (ku, pu) = relay_experiment(cfg, axis, &[notch])?;
     let (kp, ti, td) = match rule {
         RelayRule::ZieglerNichols => (0.6 * ku, pu / 2.0, pu / 8.0),
         RelayRule::TyreusLuyben => (ku / 2.2, 2.2 * pu, pu / 6.3),
@@ -128,10 +145,17 @@ pub(super) fn tune(
         rate_ki: sig4(kp / ti),
         rate_kd: sig4(kp * td),
         d_filter_hz: base.d_filter_hz,
-        notches: Vec::new(),
+        notches: vec![notch],
     };
     Ok((
         gains,
-        json!({"ultimate_gain_nm_per_rad_s": ku, "ultimate_period_s": pu, "ultimate_freq_hz": 1.0 / pu}),
+        json!({
+            "first_relay_freq_hz": 1.0 / pu1,
+            "first_relay_gain_nm_per_rad_s": ku1,
+            "notch_hz": notch.freq_hz,
+            "ultimate_gain_nm_per_rad_s": ku,
+            "ultimate_period_s": pu,
+            "ultimate_freq_hz": 1.0 / pu
+        }),
     ))
 }
