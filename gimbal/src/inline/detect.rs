@@ -13,7 +13,8 @@
 //! 3. the flow change estimate `s = (x_L / var_L - x_D / var_D) / (1/var_L + 1/var_D)`,
 //!    the variances measured robustly (MAD) over all sections;
 //! 4. `low_flow` if `s < -threshold`, `high_flow` if `s > threshold`, `no_signal`
-//!    when either spray has too few samples (dead transmitter, or no flow at all).
+//!    when either spray has too few samples (dead transmitter, or no flow at all)
+//!    or the inspection spray's sample rate is under half the healthy one.
 //!
 //! The default threshold is half the effect of one plugged emitter in nine:
 //! `ln(9/8)/2`. The score is the confidence in the reported status,
@@ -86,6 +87,9 @@ pub struct DetectConfig {
     pub min_samples: usize,
     /// Rows with fewer measurable sections use the median over all rows. By default, 6.
     pub min_row_sections: usize,
+    /// `no_signal` when a section's sample rate is below this fraction of its
+    /// healthy-spray rate (an intermittent transmitter). By default, 0.5.
+    pub min_rate_fraction: f64,
 }
 
 impl Default for DetectConfig {
@@ -95,6 +99,7 @@ impl Default for DetectConfig {
             min_z: 3.0,
             min_samples: 10,
             min_row_sections: 6,
+            min_rate_fraction: 0.5,
         }
     }
 }
@@ -205,6 +210,12 @@ pub fn detect(
         let (Some((lb, db)), Some((lf, df))) = (features(b), features(f)) else {
             continue;
         };
+        // An intermittent transmitter (less than half the healthy sample rate)
+        // cannot be trusted for the spray's edges.
+        let rate = |n: usize, d: f64| n as f64 / d.max(f64::MIN_POSITIVE);
+        if rate(f.len(), df) < cfg.min_rate_fraction * rate(b.len(), db) {
+            continue;
+        }
         raw.insert(*k, ((lf / lb).ln(), (df / db).ln()));
     }
     // Median per row (or over everything for short rows).
@@ -301,6 +312,40 @@ mod tests {
         let alarms = detect(&sim.healthy, &sim.healthy, &DetectConfig::default())?;
         assert_eq!(alarms.len(), 26);
         assert!(alarms.iter().all(|a| a.status == Status::Ok));
+        Ok(())
+    }
+
+    #[test]
+    fn intermittent_and_missing_sensors_are_no_signal() -> Result<(), Error> {
+        let cfg = SprayConfig::default();
+        let inst = Installation::new(vec![("A".into(), 10)], &cfg, 21);
+        let none = FaultConfig {
+            plug_prob: 0.0,
+            gusher_prob: 0.0,
+            dead_prob: 0.0,
+            ..FaultConfig::default()
+        };
+        let sim = simulate(&inst, &cfg, &none, 22)?;
+        // Section 3 keeps one sample in four; section 5 is gone.
+        let mut n = 0;
+        let flow: Vec<FlowSample> = sim
+            .flow
+            .iter()
+            .filter(|s| {
+                n += 1;
+                s.section != 5 && (s.section != 3 || n % 4 == 0)
+            })
+            .cloned()
+            .collect();
+        let a = detect(&flow, &sim.healthy, &DetectConfig::default())?;
+        let st = |k: u32| a.iter().find(|x| x.section == k).map(|x| x.status);
+        assert_eq!(st(3), Some(Status::NoSignal));
+        assert_eq!(st(5), Some(Status::NoSignal));
+        assert!(
+            a.iter()
+                .filter(|x| x.section != 3 && x.section != 5)
+                .all(|x| x.status == Status::Ok)
+        );
         Ok(())
     }
 
