@@ -283,6 +283,9 @@ struct SegwaySimOpts {
     /// Seed of the IMU noise.
     #[arg(long, default_value_t = 6)]
     seed: u64,
+    /// Sensor-to-motor delay in 10 ms inner ticks (the Wi-Fi round trip; 0 = none).
+    #[arg(long, default_value_t = 0)]
+    delay_ticks: usize,
 }
 
 /// Runs `orchard sip`.
@@ -854,6 +857,7 @@ fn segway_config(opts: &SegwaySimOpts, g_rc: f64, g_rd: Vec<f64>) -> anyhow::Res
         model: opts.model.into(),
         seed: opts.seed,
         applied_amplitude: opts.amplitude.into(),
+        loop_delay_ticks: opts.delay_ticks,
         ..SegwayConfig::default()
     };
     cfg.params.coulomb_nm = opts.coulomb;

@@ -38,6 +38,8 @@ pub const ENCODER_COUNTS_PER_REV: f64 = 1320.0;
 pub const VOLTAGE_LIMIT_V: f64 = 12.0;
 /// Body pitch beyond which the robot has fallen \[rad\].
 const FALLEN_RAD: f64 = std::f64::consts::FRAC_PI_4;
+/// Largest accepted loop delay [ticks].
+pub const MAX_DELAY_TICKS: usize = 100;
 /// Cart excursion beyond which a run counts as unbounded \[m\].
 const RUNAWAY_M: f64 = 5.0;
 
@@ -164,6 +166,9 @@ pub struct SegwayConfig {
     pub seed: u64,
     /// Keep every n-th inner tick in the trace (0: none). Default 2.
     pub trace_decimation: usize,
+    /// Inner ticks between a sensor reading and the motor command computed from it
+    /// (the thesis' Wi-Fi round trip to Simulink; not modelled by default). Default 0.
+    pub loop_delay_ticks: usize,
     /// Height convention of the applied SHI waveform (see
     /// [`crate::sim::sip::SipConfig::applied_amplitude`]). Default [`Amplitude::UnitArea`].
     #[serde(skip)]
@@ -192,6 +197,7 @@ impl Default for SegwayConfig {
             seed: 6,
             trace_decimation: 2,
             applied_amplitude: Amplitude::UnitArea,
+            loop_delay_ticks: 0,
         }
     }
 }
@@ -236,6 +242,11 @@ fn check(cfg: &SegwayConfig) -> Result<(), Error> {
             cfg.period_s
         ));
     }
+    if cfg.loop_delay_ticks > MAX_DELAY_TICKS {
+        return bad(format!(
+            "loop delay must be at most {MAX_DELAY_TICKS} ticks"
+        ));
+    }
     let positive = |v: f64| v > 0.0 && v.is_finite();
     if !positive(cfg.cf_tau_s)
         || !positive(cfg.voltage_limit_v)
@@ -260,6 +271,8 @@ struct Loop<'a> {
     wk: [f64; 2],
     tick: usize,
     stable: bool,
+    /// Commands in flight when `loop_delay_ticks > 0` (oldest first).
+    pending: std::collections::VecDeque<[f64; 2]>,
 }
 
 impl<'a> Loop<'a> {
@@ -277,6 +290,7 @@ impl<'a> Loop<'a> {
             wk: [0.0; 2],
             tick: 0,
             stable: true,
+            pending: std::collections::VecDeque::from(vec![[0.0; 2]; cfg.loop_delay_ticks]),
         }
     }
 
@@ -337,9 +351,12 @@ impl<'a> Loop<'a> {
                 }
                 None => [0.0; 2],
             };
-            for ((u, k), w) in self.u.iter_mut().zip(&self.k).zip(w) {
+            let mut command = [0.0; 2];
+            for ((u, k), w) in command.iter_mut().zip(&self.k).zip(w) {
                 *u = saturate(-dot6(k, &est) + w, cfg.voltage_limit_v);
             }
+            self.pending.push_back(command);
+            self.u = self.pending.pop_front().unwrap_or(command);
             // Plant.
             for _ in 0..cfg.plant_substeps {
                 self.s = rk4(p, &self.s, self.u, h);
@@ -627,6 +644,31 @@ mod tests {
             assert!(min > prev);
             prev = min;
         }
+        Ok(())
+    }
+
+    #[test]
+    fn loop_delay_destabilises() -> Result<(), Error> {
+        // No delay: every G_Rc of the sweep is stable in simulation (unlike Table 4.2);
+        // a 50 ms sensor-to-motor delay destabilises all of them.
+        let cfg = SegwayConfig {
+            segment_s: 15.0,
+            ..SegwayConfig::default()
+        };
+        assert!(
+            tune(&cfg, &G_RC_SWEEP, &[], &|| {})?
+                .iter()
+                .all(|c| c.stable)
+        );
+        let delayed = SegwayConfig {
+            loop_delay_ticks: 5,
+            ..cfg
+        };
+        assert!(
+            tune(&delayed, &G_RC_SWEEP, &[], &|| {})?
+                .iter()
+                .all(|c| !c.stable)
+        );
         Ok(())
     }
 }
