@@ -100,6 +100,8 @@ const SPOT_SMOOTH_FT: f64 = 0.25;
 const SPOT_TOP_MARGIN_FT: f64 = 0.6;
 /// ... and above this height, feet.
 const SPOT_LOWEST_FT: f64 = 0.3;
+/// The gusher threshold is at least this many times the row's typical extra-water peak.
+const GUSHER_NOISE_FACTOR: f64 = 1.8;
 /// A zone whose baseline effect is below this fraction of the row's typical
 /// effect has too little sprayed canopy to judge.
 const MIN_ZONE_EFFECT: f64 = 0.3;
@@ -114,7 +116,8 @@ pub struct ClassifierConfig {
     /// partly plugged. By default 0.74.
     pub partial_max_remaining: f64,
     /// Peak extra water near an emitter, as a fraction of the local spray
-    /// contrast, above which it is a gusher. By default 0.45.
+    /// contrast, above which it is a gusher (raised to
+    /// `GUSHER_NOISE_FACTOR` times the row's typical peak when that is higher). By default 0.25.
     pub gusher_min_excess: f64,
     /// How far from its manifest position an emitter is searched, feet. By default 1.5.
     pub position_search_ft: f64,
@@ -129,7 +132,7 @@ impl Default for ClassifierConfig {
         Self {
             plug_max_remaining: 0.3,
             partial_max_remaining: 0.74,
-            gusher_min_excess: 0.45,
+            gusher_min_excess: 0.25,
             position_search_ft: 1.5,
             position_refine_ft: 0.3,
             neighbourhood_units: 6,
@@ -170,7 +173,7 @@ pub struct PolarityEstimate {
 }
 
 /// Per-emitter features (for diagnostics and tuning).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct EmitterFeatures {
     /// Column of the emitter on the panorama after the local search.
     pub x_px: f64,
@@ -757,11 +760,19 @@ pub fn classify_row(
         })
         .collect();
 
+    // The extra-water threshold adapts to the row's noise: the typical (median)
+    // emitter's peak is what misregistration and noise alone produce.
+    let mut pk_sorted = peaks.clone();
+    let typical_peak = median(&mut pk_sorted).unwrap_or(0.0);
+    let spot_threshold = cfg
+        .gusher_min_excess
+        .max(GUSHER_NOISE_FACTOR * typical_peak);
+
     let mut reports = Vec::with_capacity(xs.len());
     let mut marks = Vec::new();
     for (u, (e, f)) in input.emitters.iter().zip(&features).enumerate() {
         let xc = f.x_px;
-        let (status, zone, score) = decide(f, spot_owner[u], geo, cfg);
+        let (status, zone, score) = decide(f, spot_owner[u], spot_threshold, geo, cfg);
         let zone_rows = |z: Option<Zone>| -> (f64, f64) {
             let top = band.top_px;
             let bot = band.bottom_px;
@@ -812,6 +823,7 @@ pub fn classify_row(
 fn decide(
     f: &EmitterFeatures,
     owns_spot: bool,
+    spot_threshold: f64,
     geo: ZoneGeometry,
     cfg: &ClassifierConfig,
 ) -> (Status, Option<Zone>, f64) {
@@ -834,7 +846,7 @@ fn decide(
         ];
         d[0].min(d[1])
     };
-    if owns_spot && f.excess_peak > cfg.gusher_min_excess {
+    if owns_spot && f.excess_peak > spot_threshold {
         let zone = match geo.split_ft {
             Some(sp) => {
                 if f.excess_height_ft >= sp {
@@ -845,11 +857,11 @@ fn decide(
             }
             None => Zone::Whole,
         };
-        let score = logistic((f.excess_peak - cfg.gusher_min_excess) / SPOT_SOFT);
+        let score = logistic((f.excess_peak - spot_threshold) / SPOT_SOFT);
         return (Status::Gusher, Some(zone), score.max(0.5));
     }
     let spot_margin = if owns_spot {
-        (cfg.gusher_min_excess - f.excess_peak) / SPOT_SOFT
+        (spot_threshold - f.excess_peak) / SPOT_SOFT
     } else {
         f64::MAX
     };

@@ -166,8 +166,15 @@ fn row_svg(row: &ReportRow, img: &RowImages) -> Result<String, Error> {
         let weight = if e.status == Status::Ok { "400" } else { "700" };
         let _ = write!(
             s,
-            r#"<text x="{x:.1}" y="{:.1}" text-anchor="middle" font-size="12" font-weight="{weight}" fill="{colour}">{}</text><line x1="{x:.1}" x2="{x:.1}" y1="{:.1}" y2="{total_h}" stroke="{colour}" stroke-opacity="0.35" stroke-dasharray="3 4"/>"#,
+            r#"<text x="{x:.1}" y="{:.1}" text-anchor="middle" font-size="12" font-weight="{weight}" fill="{colour}"><title>{}</title>{}</text><line x1="{x:.1}" x2="{x:.1}" y1="{:.1}" y2="{total_h}" stroke="{colour}" stroke-opacity="0.35" stroke-dasharray="3 4"/>"#,
             RULER_HEIGHT_CSS - 10.0,
+            esc(&format!(
+                "{} at {:.1} ft: {} {}",
+                e.id,
+                e.position_ft,
+                status_words(e.status),
+                zone_words(e.zone)
+            )),
             esc(&e.id),
             RULER_HEIGHT_CSS - 6.0,
         );
@@ -199,11 +206,10 @@ fn row_svg(row: &ReportRow, img: &RowImages) -> Result<String, Error> {
             if i == 0 || i == 1 {
                 let _ = write!(
                     s,
-                    r#"<text x="{:.1}" y="{:.1}" font-size="12" font-weight="700" fill="{colour}" stroke="white" stroke-width="3" paint-order="stroke">{} {}</text>"#,
+                    r#"<text x="{:.1}" y="{:.1}" font-size="12" font-weight="700" fill="{colour}" stroke="white" stroke-width="3" paint-order="stroke">{}</text>"#,
                     m.x0 * k + 3.0,
                     (y0 + 13.0).min(top + CAPTION_HEIGHT_CSS + PANEL_HEIGHT_CSS - 3.0),
                     esc(&e.id),
-                    esc(status_words(e.status)),
                 );
             }
         }
