@@ -8,8 +8,9 @@
 //! # Which model the printed numbers belong to
 //! The printed (4.32) is **not** (4.31) evaluated at Table 4.1 (see REPRODUCTION.md):
 //! its `A22/B2 = −2.8158` equals `−2 (K_e + K_f R_m / K_τ) / r`, so the motor-shaft
-//! friction `K_f` *is* in its damping although the text sets it to 0; its remaining
-//! `ẋ`/`θ` entries are 1-2 % off (slightly different masses/inertias), and its yaw row
+//! friction `K_f` *is* in its damping although the text sets it to 0; with it, its
+//! velocity and input columns are 1-2.3 % off and its pitch column 5-10 % (slightly
+//! different masses/inertias), and its yaw row
 //! matches neither (B6 = 19.39 vs 88.32 from Table 4.1). [`SegwayModel`] selects
 //! which linear model the controllers are designed on; the nonlinear simulation always
 //! uses Table 4.1 with `K_f`.
