@@ -210,6 +210,11 @@ pub fn hil_study(sys: &StateSpace, cfg: &HilConfig) -> Result<HilStudy, Error> {
         });
     }
     let order = sys.order();
+    if order == 0 {
+        return Err(Error::InvalidArgument {
+            what: "the HIL study needs a dynamic plant (at least one state)".into(),
+        });
+    }
     let mut no_filter = Vec::new();
     let mut cases = Vec::new();
     for &hold in &cfg.holds {

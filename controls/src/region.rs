@@ -32,6 +32,10 @@ use crate::zeros::{MINIMUM_PHASE_MARGIN, is_minimum_phase};
 
 /// Default bisection tolerance for the refined boundaries (period in seconds, duty).
 pub const DEFAULT_BOUNDARY_TOL: f64 = 1e-4;
+/// Largest number of points per grid axis (and [`MAX_REGION_POINTS`] in total).
+pub const MAX_GRID_POINTS: usize = 100_000;
+/// Largest number of grid points of one region (a 10^8-point grid needs ~0.1 GB).
+pub const MAX_REGION_POINTS: usize = 100_000_000;
 /// Poles closer than this (relative to max(1, |lambda|)) count as repeated.
 const REPEATED_POLE_REL_TOL: f64 = 1e-7;
 /// Below this |x| the phi functions use their Taylor series.
@@ -82,11 +86,19 @@ impl Grid {
         let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
         let n: usize = n.trim().parse().map_err(|_| bad())?;
         let g = Self { lo, hi, n };
-        g.check("grid")?;
+        g.check("the")?;
         Ok(g)
     }
 
     fn check(&self, what: &str) -> Result<(), Error> {
+        if self.n > MAX_GRID_POINTS {
+            return Err(Error::InvalidArgument {
+                what: format!(
+                    "{what} grid has {} points, more than {MAX_GRID_POINTS}",
+                    self.n
+                ),
+            });
+        }
         if self.n == 0 || !self.lo.is_finite() || !self.hi.is_finite() || self.hi < self.lo {
             return Err(Error::InvalidArgument {
                 what: format!(
@@ -624,6 +636,14 @@ fn schur_stable_in(c: &mut [f64], tmp: &mut [f64]) -> bool {
 pub fn feasible_region(sys: &StateSpace, cfg: &RegionConfig) -> Result<Region, Error> {
     cfg.duty.check("duty")?;
     cfg.period_s.check("period")?;
+    if cfg.duty.n * cfg.period_s.n > MAX_REGION_POINTS {
+        return Err(Error::InvalidArgument {
+            what: format!(
+                "a {} x {} grid exceeds {MAX_REGION_POINTS} points",
+                cfg.duty.n, cfg.period_s.n
+            ),
+        });
+    }
     if !(cfg.duty.lo > 0.0 && cfg.duty.hi <= 1.0) {
         return Err(Error::InvalidDuty {
             duty: if cfg.duty.lo <= 0.0 {

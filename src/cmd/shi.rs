@@ -550,6 +550,11 @@ pub fn run_sysid(args: SysidArgs) -> anyhow::Result<ExitCode> {
                 write_io_csv(path, &data.u, &data.y)?;
             }
             let order = order.unwrap_or(sys.order());
+            if order == 0 {
+                bail!(
+                    "identification needs a model order >= 1 (the plant has no states; pass --order)"
+                );
+            }
             let q = q.unwrap_or(sysid::default_q(order));
             // A strictly proper plant gives strictly proper DT systems: fix D = 0.
             let feedthrough = if sys.d.iter().all(|&v| v == 0.0) {
