@@ -468,7 +468,7 @@ pub struct Report {
     pub itae_deg_s2: f64,
     /// Whether every run stayed bounded and every margin is positive.
     pub stable: bool,
-    /// "stable" or "unstable: <reason>".
+    /// `"stable"` or `"unstable: <reasons>"`.
     pub verdict: String,
     /// Each target with its value and whether it is met.
     pub targets: BTreeMap<String, TargetCheck>,
