@@ -12,6 +12,8 @@
 //! - [`VelocityFilter`] and [`SipController`]: the SIP's full fixed-rate step from the
 //!   two encoder readings to the motor voltage (the signal path of the crate
 //!   `orchard-controls`' `sim::sip`).
+//! - [`ComplementaryFilter`] and [`SegwayController`]: the mini Segway's step from the
+//!   wheel encoder counts and the MPU-6050 readings to the two motor voltages.
 //!
 //! Everything is `Copy`, sized at compile time (const generics) and free of
 //! allocation and panics on the step path (no indexing out of range is possible: all
@@ -252,6 +254,106 @@ impl SipController {
     }
 }
 
+/// The complementary filter of the study's Fig. 4.9 in `f32`:
+/// `θ ← k (θ + gyro Ts) + (1 − k) atan2(ax, az)`, `k = τ / (τ + Ts)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ComplementaryFilter {
+    k: f32,
+    ts_s: f32,
+    angle_rad: f32,
+}
+
+impl ComplementaryFilter {
+    /// Time constant `tau_s`, update period `ts_s`, initial angle.
+    pub fn new(tau_s: f32, ts_s: f32, angle0_rad: f32) -> Self {
+        Self {
+            k: tau_s / (tau_s + ts_s),
+            ts_s,
+            angle_rad: angle0_rad,
+        }
+    }
+
+    /// One update from the gyro rate and the two accelerometer axes; returns the angle.
+    pub fn update(&mut self, gyro_rad_s: f32, ax: f32, az: f32) -> f32 {
+        let acc = libm::atan2f(ax, az);
+        self.angle_rad = self.k * (self.angle_rad + gyro_rad_s * self.ts_s) + (1.0 - self.k) * acc;
+        self.angle_rad
+    }
+}
+
+/// One sample of the mini Segway's sensors.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegwayMeasurement {
+    /// Left wheel encoder count.
+    pub left_counts: i32,
+    /// Right wheel encoder count.
+    pub right_counts: i32,
+    /// MPU-6050 pitch rate \[rad/s\].
+    pub gyro_rad_s: f32,
+    /// Accelerometer body-x axis \[m/s²\].
+    pub ax_m_s2: f32,
+    /// Accelerometer body-z axis \[m/s²\].
+    pub az_m_s2: f32,
+}
+
+/// The mini Segway's embedded controller: encoders and IMU in, the two motor voltages
+/// out, at the 100 Hz inner rate (state `[x, xdot, theta, thetadot, phi, phidot]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegwayController {
+    /// The dual loop.
+    pub dual: DualLoop<6, 2>,
+    cf: ComplementaryFilter,
+    dx: VelocityFilter,
+    dphi: VelocityFilter,
+    metres_per_count: f32,
+    half_track_m: f32,
+}
+
+impl SegwayController {
+    /// Inner gain `k` (2 × 6), voltage limit, wheel radius and half track \[m\], encoder
+    /// counts per wheel revolution, complementary-filter time constant, velocity-filter
+    /// cutoff \[rad/s\], inner period \[s\] and initial pitch.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        k: [[f32; 6]; 2],
+        limit_v: f32,
+        wheel_radius_m: f32,
+        half_track_m: f32,
+        counts_per_rev: f32,
+        cf_tau_s: f32,
+        cutoff_rad_s: f32,
+        ts_s: f32,
+        theta0_rad: f32,
+    ) -> Self {
+        Self {
+            dual: DualLoop::new(k, limit_v),
+            cf: ComplementaryFilter::new(cf_tau_s, ts_s, theta0_rad),
+            dx: VelocityFilter::new(cutoff_rad_s, ts_s, 0.0),
+            dphi: VelocityFilter::new(cutoff_rad_s, ts_s, 0.0),
+            metres_per_count: core::f32::consts::TAU * wheel_radius_m / counts_per_rev,
+            half_track_m,
+        }
+    }
+
+    /// One inner tick.
+    pub fn step(&mut self, m: &SegwayMeasurement) -> [f32; 2] {
+        let l = m.left_counts as f32 * self.metres_per_count;
+        let r = m.right_counts as f32 * self.metres_per_count;
+        let x = 0.5 * (l + r);
+        let phi = (l - r) / (2.0 * self.half_track_m);
+        let theta = self.cf.update(m.gyro_rad_s, m.ax_m_s2, m.az_m_s2);
+        let state = [
+            x,
+            self.dx.update(x),
+            theta,
+            m.gyro_rad_s,
+            phi,
+            self.dphi.update(phi),
+        ];
+        self.dual.step(&state)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -312,5 +414,48 @@ mod tests {
         assert_eq!(SIP_OPS_PER_STEP, (36, 28));
         // The Segway's step (N = 6, M = 2) without its sensor fusion.
         assert_eq!(ops_per_step(6, 2), (64, 40));
+    }
+
+    #[test]
+    fn segway_controller_reads_encoders_and_imu() {
+        // A pure forward count gives x = counts * 2 pi r / 1320 and no yaw.
+        let mut k = [[0.0f32; 6]; 2];
+        k[0][0] = 1.0; // u_L = -x
+        k[1][4] = 1.0; // u_R = -phi
+        let mut c = SegwayController::new(k, 12.0, 0.034, 0.086, 1320.0, 0.49, 62.8, 0.01, 0.0);
+        let m = SegwayMeasurement {
+            left_counts: 1320,
+            right_counts: 1320,
+            gyro_rad_s: 0.0,
+            ax_m_s2: 0.0,
+            az_m_s2: 9.81,
+        };
+        let u = c.step(&m);
+        assert!(
+            (u[0] + core::f32::consts::TAU * 0.034).abs() < 1e-5,
+            "{u:?}"
+        );
+        assert!(u[1].abs() < 1e-6);
+        // Opposite counts: yaw only.
+        let m = SegwayMeasurement {
+            left_counts: 100,
+            right_counts: -100,
+            ..m
+        };
+        let u = c.step(&m);
+        assert!(u[0].abs() < 1e-6);
+        let phi = 2.0 * 100.0 * core::f32::consts::TAU * 0.034 / 1320.0 / (2.0 * 0.086);
+        assert!((u[1] + phi).abs() < 1e-5);
+    }
+
+    #[test]
+    fn complementary_filter_converges_to_accelerometer_angle() {
+        let mut f = ComplementaryFilter::new(0.49, 0.01, 0.0);
+        let theta = 0.05f32;
+        let mut a = 0.0;
+        for _ in 0..1000 {
+            a = f.update(0.0, 9.81 * libm::sinf(theta), 9.81 * libm::cosf(theta));
+        }
+        assert!((a - theta).abs() < 1e-5);
     }
 }
