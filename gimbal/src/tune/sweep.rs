@@ -42,8 +42,9 @@ const PM_WANT_DEG: f64 = 50.0;
 const GM_WANT_DB: f64 = 8.0;
 /// Integral corner as a fraction of the crossover.
 const KI_CORNER: f64 = 0.2;
-/// Angle-loop gain as a fraction of the rate crossover.
-const ANGLE_RATIO: f64 = 0.2;
+/// Angle-loop gain as a fraction of the rate crossover (0.4 settles faster
+/// but costs about 4 deg of phase margin on this plant).
+const ANGLE_RATIO: f64 = 0.33;
 
 struct ChirpHook {
     axis: usize,
