@@ -278,4 +278,61 @@ mod tests {
         ));
         Ok(())
     }
+
+    #[test]
+    fn amplitude_convention_scales_bd_and_leaves_zeros_alone() -> Result<(), Error> {
+        let g = example_1()?;
+        for hold in Hold::SWITCHED {
+            let (period, duty) = (0.5, 0.3);
+            let h = shi_c2d(&g, hold, period, duty, Amplitude::UnitHeight)?;
+            let a = shi_c2d(&g, hold, period, duty, Amplitude::UnitArea)?;
+            let factor = if hold == Hold::Spshi {
+                1.0 / duty
+            } else {
+                2.0 / duty
+            };
+            assert!((&a.b - &h.b * factor).norm() < 1e-12 * a.b.norm(), "{hold}");
+            let (zh, za) = (
+                crate::zeros::transmission_zeros(&h)?,
+                crate::zeros::transmission_zeros(&a)?,
+            );
+            for (x, y) in zh.iter().zip(&za) {
+                assert!((x - y).norm() < 1e-9, "{hold}: {zh:?} vs {za:?}");
+            }
+        }
+        Ok(())
+    }
+
+    mod proptests {
+        use super::*;
+        use proptest::prelude::*;
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(64))]
+            /// A stable plant's hold-driven DT system is stable (|e^{lambda delta}| < 1),
+            /// for every hold, period and duty.
+            #[test]
+            fn discretisation_of_a_stable_plant_is_stable(
+                poles in proptest::collection::vec(0.05f64..20.0, 1..5),
+                period in 0.01f64..5.0,
+                duty in 0.01f64..1.0,
+                hold_index in 0usize..4,
+            ) {
+                let n = poles.len();
+                let mut a = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(n, poles.iter().map(|p| -p)));
+                // Couple the modes so A is not diagonal.
+                for i in 1..n {
+                    a[(i, i - 1)] = 0.7;
+                }
+                let sys = StateSpace::new(a, DMatrix::from_element(n, 1, 1.0), DMatrix::from_element(1, n, 1.0), DMatrix::zeros(1, 1))
+                    .map_err(|e| TestCaseError::fail(e.to_string()))?;
+                let dt = shi_c2d(&sys, Hold::ALL[hold_index], period, duty, Amplitude::UnitArea)
+                    .map_err(|e| TestCaseError::fail(e.to_string()))?;
+                prop_assert!(dt.is_stable());
+                for (p, l) in dt.poles().iter().zip(sys.poles()) {
+                    prop_assert!((p.norm() - (l.re * period).exp()).abs() < 1e-9);
+                }
+            }
+        }
+    }
 }
