@@ -63,7 +63,8 @@ pub fn run(args: StitchArgs) -> anyhow::Result<ExitCode> {
         (Some(s), Some(h)) => Some(geometry::ft_per_px(s, h, result.width)?),
         _ => None,
     };
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
     let png = args.out.join("panorama.png");
     let tiff = args.out.join("panorama.tiff");
     let frames = args.out.join("frames.json");

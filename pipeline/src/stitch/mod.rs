@@ -247,6 +247,8 @@ const CHAIN_LINK_WEIGHT: f64 = 0.02;
 const MAX_LINK_RESIDUAL_PX: f64 = 1.5;
 /// Radius of the blur whose removal leaves the fine fixed pattern, small-frame pixels.
 const SMALL_FLAT_BLUR_PX: usize = 4;
+/// Runs longer than this many frame widths use the along-row flat field for compositing.
+const LONG_RUN_WIDTHS: f64 = 8.0;
 /// Sampling step of the grey-level fit on overlaps, pixels.
 const GREY_SAMPLE_STEP: usize = 2;
 
@@ -665,7 +667,15 @@ fn stitch_decoded(
             comp.push(k);
         }
     }
-    let pattern = flat_full.along_row_pattern();
+    // A long run averages the scene out along x, so the along-row pattern
+    // (fixed pattern + vignetting) is clean; a short one still holds scene
+    // structure there, and only the fine pattern can be trusted.
+    let travel_px = (pos[n - 1][0] - pos[0][0]).abs();
+    let pattern = if travel_px >= LONG_RUN_WIDTHS * w as f64 {
+        flat_full.along_row_pattern()
+    } else {
+        flat_full.fine_pattern(SMALL_FLAT_BLUR_PX * d.factor)
+    };
     let patterns: Vec<Vec<f32>> = comp.iter().map(|_| pattern.clone()).collect();
     // Relative maps: frame c -> frame c-1 grey levels.
     let rel: Vec<Option<GreyMap>> = (1..comp.len())
@@ -693,6 +703,7 @@ fn stitch_decoded(
             fit_grey_map(&from, &to)
         })
         .collect();
+    if std::env::var_os("ORCHARD_DEBUG").is_some() { for (c, r) in rel.iter().enumerate() { eprintln!("rel {c} {:?}", r); } }
     let failed = rel.iter().filter(|r| r.is_none()).count();
     if failed > 0 {
         warnings.push(format!(
