@@ -352,19 +352,8 @@ mod tests {
             (found / f_res - 1.0).abs() < 0.05,
             "resonance {found} vs {f_res}"
         );
-        for (f, h) in id.f_hz.iter().zip(&id.h).step_by(20) {
-            println!(
-                "{f:.1} Hz |H| {:.3e} rigid {:.3e} phase {:.1}",
-                h.norm(),
-                1.0 / (j * 2.0 * PI * f),
-                h.arg().to_degrees()
-            );
-        }
-        println!(
-            "delay {} ms, resonances {:?}",
-            id.delay_s * 1e3,
-            id.resonances
-        );
+        // Exactly one resonance in the chirp band (the bracket mode).
+        assert_eq!(id.resonances.len(), 1, "{:?}", id.resonances);
         Ok(())
     }
 }
