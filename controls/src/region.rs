@@ -1026,4 +1026,32 @@ mod tests {
         assert_eq!(both.feasible, expected);
         Ok(())
     }
+
+    #[test]
+    fn fast_and_reference_agree_at_random_points() -> Result<(), Error> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for expr in [EXAMPLE_1, EXAMPLE_2] {
+            let sys = parse_tf(expr)?.to_ss()?;
+            let fast = Oracle::new(&sys, Method::Auto)?;
+            assert!(matches!(fast, Oracle::Modal(_)));
+            for hold in Hold::ALL {
+                for _ in 0..150 {
+                    let (duty, period) =
+                        (rng.random_range(0.001..1.0), rng.random_range(0.02..4.0));
+                    let dt = shi_c2d(&sys, hold, period, duty, Amplitude::UnitHeight)?;
+                    let z = crate::zeros::transmission_zeros(&dt)?;
+                    let worst = z.iter().fold(0.0_f64, |m, z| m.max(z.norm()));
+                    if (worst - 1.0).abs() < 1e-6 {
+                        continue; // on the boundary: either answer is right
+                    }
+                    assert_eq!(
+                        fast.is_feasible(hold, duty, period),
+                        worst < 1.0,
+                        "{expr} {hold} p={duty} delta={period}"
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
 }
