@@ -8,10 +8,17 @@
 //! - [`emitters`]: the physical geometry of the emitter types (product knowledge).
 //! - [`formats`]: the manifest, report and truth files.
 
+pub mod camera;
 pub mod emitters;
 pub mod error;
 pub use error::Error;
 pub mod formats;
 mod noise;
+pub mod render;
 pub mod scenario;
 pub mod scene;
+pub mod video;
+
+pub use render::{RenderConfig, RenderSummary, Strength, render_flight};
+pub use scenario::Scenario;
+pub use scene::{Run, Scene};

@@ -162,6 +162,8 @@ pub const GUSHER_MANIFOLD_FLOW: f64 = 0.75;
 // Wetting strengths: the wetted fraction a nominal nozzle reaches at its centre.
 const MIST_WETTING: f64 = 0.62;
 const DROPLET_WETTING: f64 = 0.72;
+// Leaf-cluster density above which a point shows foliage (lower: fewer gaps).
+const LEAF_THRESHOLD: f64 = 0.33;
 // Soft edge of a nozzle's band, feet.
 const BAND_EDGE_FT: f64 = 0.45;
 
@@ -505,7 +507,10 @@ impl Scene {
         let grass = 0.35 + 0.25 * noise::fbm(s ^ 51, x, 0.0, 0.25, 3);
         if y < grass {
             let t = if hot {
-                air + 6.5 + 1.5 * noise::fbm(s ^ 52, x, y, 0.6, 3) - 2.0 * (y.max(0.0) / 0.6)
+                air + 4.0
+                    + 1.5 * noise::fbm(s ^ 52, x, y, 0.5, 3)
+                    + 0.8 * noise::value(s ^ 53, x, y, 0.04, 0.3)
+                    - 1.5 * (y.max(0.0) / 0.6)
             } else {
                 air + 0.8 + 0.4 * noise::fbm(s ^ 52, x, y, 0.6, 3)
             };
@@ -524,10 +529,11 @@ impl Scene {
             let clusters = 0.5 + 0.5 * noise::fbm(s ^ 61, x, y, 0.55, 3);
             let fine = noise::value(s ^ 62, x, y, 0.11, 0.11);
             let leafiness = clusters * edge + 0.12 * fine;
-            if leafiness > 0.36 {
+            if leafiness > LEAF_THRESHOLD {
                 let mut t = self.dry_leaf_temp(c, x, y);
                 // Inner leaves around gaps are shaded.
-                t -= if hot { 0.6 } else { 0.1 } * (1.0 - ((leafiness - 0.36) / 0.3).min(1.0));
+                t -= if hot { 0.6 } else { 0.1 }
+                    * (1.0 - ((leafiness - LEAF_THRESHOLD) / 0.3).min(1.0));
                 let wet = if sprayed {
                     self.wetting(run, x, y)
                 } else {

@@ -1,12 +1,197 @@
 //! `orchard dataset ...`: synthetic flights with ground truth.
 
+use std::path::PathBuf;
 use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::ValueEnum;
+use orchard_datasets::camera::CameraModel;
+use orchard_datasets::formats::{Direction, Palette};
+use orchard_datasets::scenario::Scenario;
+use orchard_datasets::{RenderConfig, Strength, render_flight};
+
+use super::util;
 
 /// Arguments of `orchard dataset`.
 #[derive(clap::Args)]
-pub struct DatasetArgs {}
+pub struct DatasetArgs {
+    #[command(subcommand)]
+    command: DatasetCommand,
+}
+
+#[derive(clap::Subcommand)]
+enum DatasetCommand {
+    /// Render a synthetic flight: DIR/flight.toml, the videos and DIR/truth.json.
+    Render(RenderArgs),
+    /// List the built-in scenarios.
+    List,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PaletteArg {
+    WhiteHot,
+    BlackHot,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum StrengthArg {
+    None,
+    Normal,
+    Strong,
+}
+
+impl From<StrengthArg> for Strength {
+    fn from(s: StrengthArg) -> Self {
+        match s {
+            StrengthArg::None => Strength::None,
+            StrengthArg::Normal => Strength::Normal,
+            StrengthArg::Strong => Strength::Strong,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ResolutionArg {
+    #[value(name = "336x256")]
+    R336,
+    #[value(name = "640x512")]
+    R640,
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// Scenario: hadar-hot, hadar-cold, spinner-cold, spinner-hot, clean, mixed-long.
+    #[arg(long)]
+    scenario: String,
+    /// RNG seed: the same seed and options give the same files.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output folder (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// Row section length in feet (default: the scenario's, e.g. 78 ft for hadar-hot).
+    #[arg(long, allow_negative_numbers = true)]
+    length_ft: Option<f64>,
+    /// Thermal palette.
+    #[arg(long, value_enum, default_value = "white-hot")]
+    palette: PaletteArg,
+    /// Camera resolution (FLIR Vue Pro R 336 or 640).
+    #[arg(long, value_enum, default_value = "336x256")]
+    resolution: ResolutionArg,
+    /// Fly the row from its far end back to its start.
+    #[arg(long)]
+    reverse: bool,
+    /// Gimbal jitter and altitude drift.
+    #[arg(long, value_enum, default_value = "normal")]
+    jitter: StrengthArg,
+    /// Automatic gain control: none (fixed mapping), normal, strong (fast, clipping).
+    #[arg(long, value_enum, default_value = "normal")]
+    agc: StrengthArg,
+    /// Also write the visible-light video of the inspection pass (A-rgb.mp4).
+    #[arg(long)]
+    rgb: bool,
+    /// Skip the clear (no spray) run.
+    #[arg(long)]
+    no_clear: bool,
+    /// Camera-to-canopy distance, feet.
+    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
+    standoff_ft: f64,
+    /// Mean ground speed, feet per second.
+    #[arg(long, default_value_t = 1.5, allow_negative_numbers = true)]
+    speed_ft_s: f64,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    json: bool,
+}
 
 /// Runs `orchard dataset`.
-pub fn run(_args: DatasetArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("orchard dataset: not built yet")
+pub fn run(args: DatasetArgs) -> anyhow::Result<ExitCode> {
+    match args.command {
+        DatasetCommand::Render(a) => render(a),
+        DatasetCommand::List => {
+            for s in Scenario::all() {
+                println!(
+                    "{:<13} {:>5} ft  {}",
+                    s.name, s.default_length_ft, s.description
+                );
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+fn render(a: RenderArgs) -> anyhow::Result<ExitCode> {
+    let scenario = Scenario::by_name(&a.scenario)?;
+    let config = RenderConfig {
+        camera: match a.resolution {
+            ResolutionArg::R336 => CameraModel::vue_pro_336(),
+            ResolutionArg::R640 => CameraModel::vue_pro_640(),
+        },
+        palette: match a.palette {
+            PaletteArg::WhiteHot => Palette::WhiteHot,
+            PaletteArg::BlackHot => Palette::BlackHot,
+        },
+        direction: if a.reverse {
+            Direction::Reverse
+        } else {
+            Direction::Forward
+        },
+        length_ft: a.length_ft,
+        standoff_ft: a.standoff_ft,
+        speed_ft_s: a.speed_ft_s,
+        jitter: a.jitter.into(),
+        agc: a.agc.into(),
+        rgb: a.rgb,
+        clear: !a.no_clear,
+    };
+    let bar = util::progress_bar(0, scenario.name);
+    let summary = render_flight(&scenario, a.seed, &a.out, &config, &|done, total| {
+        bar.set_length(total);
+        bar.set_position(done);
+    })
+    .with_context(|| format!("rendering {} into {}", scenario.name, a.out.display()))?;
+    bar.finish_and_clear();
+    let row = &summary.truth.rows[0];
+    let faults: Vec<String> = row
+        .emitters
+        .iter()
+        .filter(|e| e.zone.is_some())
+        .map(|e| {
+            format!(
+                "{} {}{}",
+                e.id,
+                e.status.as_str(),
+                e.zone
+                    .map(|z| format!(" ({})", z.as_str()))
+                    .unwrap_or_default()
+            )
+        })
+        .collect();
+    if a.json {
+        util::print_json(&serde_json::json!({
+            "out": a.out,
+            "scenario": scenario.name,
+            "seed": a.seed,
+            "files": summary.files,
+            "frames": summary.frames_written,
+            "inspection_frames": row.runs.inspection.frames.len(),
+            "emitters": row.emitters.len(),
+            "faults": faults,
+        }))?;
+    } else {
+        println!(
+            "{}: {} emitters, faults: {}; {} frames in {} videos; wrote {}",
+            scenario.name,
+            row.emitters.len(),
+            if faults.is_empty() {
+                "none".to_string()
+            } else {
+                faults.join(", ")
+            },
+            summary.frames_written,
+            summary.files.iter().filter(|f| f.ends_with(".mp4")).count(),
+            a.out.join("flight.toml").display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }
