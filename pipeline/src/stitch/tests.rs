@@ -134,14 +134,26 @@ fn procedural_canopy_with_strong_agc_fpn_and_jitter() -> Result<(), Error> {
     );
     assert!(!res.mirrored);
     // Measured: scale 0.9997, max 1.2 px (0.06 ft), vertical 0.9 px, grey RMS 5.3.
-    assert!((s.scale - 1.0).abs() < MAX_SCALE_ERR / 2.0, "scale {}", s.scale);
+    assert!(
+        (s.scale - 1.0).abs() < MAX_SCALE_ERR / 2.0,
+        "scale {}",
+        s.scale
+    );
     assert!(
         s.max_err_px * FT_PER_PX_336 < MAX_ALONG_ROW_ERR_FT / 4.0,
         "max along-row error {} px",
         s.max_err_px
     );
-    assert!(s.max_err_y_px < 2.0, "max vertical error {} px", s.max_err_y_px);
-    assert!(s.grey_rms < 7.0, "panorama grey RMS vs scene {}", s.grey_rms);
+    assert!(
+        s.max_err_y_px < 2.0,
+        "max vertical error {} px",
+        s.max_err_y_px
+    );
+    assert!(
+        s.grey_rms < 7.0,
+        "panorama grey RMS vs scene {}",
+        s.grey_rms
+    );
     assert!(res.panorama.coverage() > 0.8);
     Ok(())
 }
@@ -210,5 +222,113 @@ fn too_small_and_wrong_size_videos_are_rejected() -> Result<(), Error> {
     };
     let err = stitch_video(&p2, &strict, &no_progress).unwrap_err();
     assert!(err.to_string().contains("expected 640x512"), "{err}");
+    Ok(())
+}
+
+/// Scores every run of a rendered flight (`orchard dataset render ... --out DIR`)
+/// against its truth: along-row error of the frame centres after one offset and
+/// scale fit, the scale against the standoff, and the inspection-to-baseline
+/// registration residual. Run with
+/// `ORCHARD_FLIGHT=DIR cargo test -p orchard-pipeline --release --lib -- --ignored rendered_flight --nocapture`.
+#[test]
+#[ignore = "needs a rendered flight in ORCHARD_FLIGHT (slow in debug builds)"]
+fn rendered_flight_meets_the_issue_targets() -> Result<(), Error> {
+    use orchard_datasets::formats::{Manifest, Truth};
+    let Some(dir) = std::env::var_os("ORCHARD_FLIGHT") else {
+        return Ok(());
+    };
+    let dir = std::path::PathBuf::from(dir);
+    let manifest = Manifest::load(&dir.join("flight.toml")).map_err(|e| Error::InvalidConfig {
+        name: "manifest",
+        reason: e.to_string(),
+    })?;
+    let truth = Truth::load(&dir.join("truth.json")).map_err(|e| Error::InvalidConfig {
+        name: "truth",
+        reason: e.to_string(),
+    })?;
+    let row = &manifest.rows[0];
+    let truth_row = &truth.rows[0];
+    let config = StitchConfig {
+        direction: row.direction,
+        ..StitchConfig::default()
+    };
+    let mut panoramas = Vec::new();
+    let runs = [
+        (
+            "baseline",
+            Some(&row.baseline),
+            Some(&truth_row.runs.baseline),
+        ),
+        (
+            "inspection",
+            Some(&row.inspection),
+            Some(&truth_row.runs.inspection),
+        ),
+        ("clear", row.clear.as_ref(), truth_row.runs.clear.as_ref()),
+    ];
+    for (name, video, run) in runs {
+        let (Some(video), Some(run)) = (video, run) else {
+            continue;
+        };
+        let t0 = std::time::Instant::now();
+        let res = stitch_video(dir.join(video), &config, &no_progress)?;
+        let secs = t0.elapsed().as_secs_f64();
+        let ft: Vec<f64> = run.frames.iter().map(|f| f.row_ft).collect();
+        let n = ft.len().min(res.frames.len());
+        let px: Vec<f64> = (0..n)
+            .map(|i| res.frame_centre(i).map_or(f64::NAN, |c| c[0]))
+            .collect();
+        let (px_per_ft, max_px) = fit_offset_scale(&ft[..n], &px);
+        let expected =
+            1.0 / crate::geometry::ft_per_px(row.standoff_ft, manifest.camera.hfov_deg, res.width)?;
+        let max_ft = max_px / px_per_ft;
+        eprintln!(
+            "{name}: {} frames ({} decoded of {} true) in {secs:.2} s, {} keyframes, max along-row error {max_ft:.3} ft, scale {:.4} of standoff's, mirrored {}, warnings {:?}",
+            res.frames.len(),
+            n,
+            ft.len(),
+            res.keyframes,
+            px_per_ft / expected,
+            res.mirrored,
+            res.warnings
+        );
+        assert_eq!(res.frames.len(), ft.len(), "{name}: every frame placed");
+        assert!(
+            max_ft < MAX_ALONG_ROW_ERR_FT,
+            "{name}: max error {max_ft} ft"
+        );
+        assert!(
+            (px_per_ft / expected - 1.0).abs() < MAX_SCALE_ERR,
+            "{name}: scale {}",
+            px_per_ft / expected
+        );
+        panoramas.push((name, res.panorama));
+    }
+    let fixed = &panoramas
+        .iter()
+        .find(|p| p.0 == "baseline")
+        .ok_or(Error::InvalidConfig {
+            name: "runs",
+            reason: "no baseline".into(),
+        })?
+        .1;
+    for (name, moving) in panoramas.iter().filter(|p| p.0 != "baseline") {
+        let reg =
+            crate::register::register(moving, fixed, &crate::register::RegisterConfig::default())?;
+        eprintln!(
+            "{name} -> baseline: residual median {:.3} px, p95 {:.3} px, {:?}, tiles {:?}, grey {:?}",
+            reg.residual_median_px, reg.residual_p95_px, reg.global, reg.tiles_used, reg.grey
+        );
+        if *name == "inspection" {
+            // The issue's target is inspection to baseline; the clear run has no spray
+            // and differs more from the baseline (measured: median 0.5 px, p95 2.0 px).
+            assert!(
+                reg.residual_median_px < 1.0 && reg.residual_p95_px < 2.0,
+                "{name}: median {} p95 {}",
+                reg.residual_median_px,
+                reg.residual_p95_px
+            );
+        }
+    }
     Ok(())
 }
