@@ -1,1 +1,249 @@
-//! End-to-end tests: inspect (under construction).
+//! End-to-end tests of `orchard inspect`, `orchard batch`, `orchard eval` and
+//! `orchard demo`: render a flight with ground truth, inspect it, score it.
+//!
+//! Rendering and stitching are slow in debug builds, so the per-scenario runs
+//! use short rows; the full-length flights are `#[ignore]`d (run them with
+//! `--release -- --ignored`).
+
+use std::path::Path;
+
+use serde_json::Value;
+
+use crate::util::{run, run_ok};
+
+/// Renders `scenario` with `seed` at `length_ft` into `dir`.
+fn render(scenario: &str, seed: u64, length_ft: f64, dir: &Path) {
+    run_ok(&[
+        "dataset",
+        "render",
+        "--scenario",
+        scenario,
+        "--seed",
+        &seed.to_string(),
+        "--length-ft",
+        &length_ft.to_string(),
+        "--out",
+        dir.to_str().expect("utf-8 path"),
+    ]);
+}
+
+/// Render -> inspect -> eval, returning the `--json` evaluation.
+fn render_inspect_eval(scenario: &str, seed: u64, length_ft: f64) -> Value {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let flight = tmp.path().join("flight");
+    let out = tmp.path().join("out");
+    render(scenario, seed, length_ft, &flight);
+    let manifest = flight.join("flight.toml");
+    let before = std::fs::read(&manifest).expect("manifest");
+    run_ok(&[
+        "inspect",
+        manifest.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(
+        std::fs::read(&manifest).expect("manifest"),
+        before,
+        "inputs are never modified"
+    );
+    for f in [
+        "report.json",
+        "report.csv",
+        "report.html",
+        "A/inspection.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let text = run_ok(&[
+        "eval",
+        "--truth",
+        flight.join("truth.json").to_str().expect("utf-8"),
+        "--report",
+        out.join("report.json").to_str().expect("utf-8"),
+        "--json",
+    ]);
+    serde_json::from_str(&text).expect("eval prints JSON")
+}
+
+fn check_targets(scenario: &str, e: &Value) {
+    let ctx = format!("{scenario}: {e:#}");
+    assert_eq!(e["id_shifts"], 0, "{ctx}");
+    assert_eq!(e["polarity_correct"], true, "{ctx}");
+    assert!(
+        e["failed_rows"].as_array().is_some_and(|a| a.is_empty()),
+        "{ctx}"
+    );
+    assert_eq!(e["clean_row_false_alarms"], 0, "{ctx}");
+    let f1 = e["any_fault"]["f1"].as_f64().unwrap_or(0.0);
+    assert!(f1 >= 0.95, "{ctx}");
+    if let Some(z) = e["zone_accuracy"].as_f64() {
+        assert!(z >= 0.9, "{ctx}");
+    }
+}
+
+// Every scenario at a short length: render -> inspect -> eval.
+macro_rules! scenario_test {
+    ($name:ident, $scenario:expr, $seed:expr, $len:expr) => {
+        #[test]
+        fn $name() {
+            let e = render_inspect_eval($scenario, $seed, $len);
+            check_targets($scenario, &e);
+        }
+    };
+}
+
+scenario_test!(hadar_hot_short, "hadar-hot", 101, 60.0);
+scenario_test!(hadar_cold_short, "hadar-cold", 102, 60.0);
+scenario_test!(spinner_hot_short, "spinner-hot", 103, 36.0);
+scenario_test!(spinner_cold_short, "spinner-cold", 104, 51.0);
+scenario_test!(clean_short, "clean", 105, 36.0);
+scenario_test!(mixed_long_short, "mixed-long", 106, 90.0);
+
+#[test]
+#[ignore = "a 300 ft row: minutes in a debug build; run with --release"]
+fn mixed_long_full_length() {
+    let e = render_inspect_eval("mixed-long", 107, 300.0);
+    check_targets("mixed-long", &e);
+}
+
+#[test]
+fn missing_manifest_is_one_clear_line() {
+    let out = run(&["inspect", "/nonexistent/flight.toml", "--out", "/tmp/x"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/nonexistent/flight.toml"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}
+
+#[test]
+fn bad_manifest_field_is_named() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let m = tmp.path().join("flight.toml");
+    std::fs::write(
+        &m,
+        "[camera]\nhfov_deg = 45.0\npalette = \"white-hot\"\n[[row]]\nid = \"A\"\nemitter = \"hadar-7110\"\n\
+         baseline = \"b.mp4\"\ninspection = \"i.mp4\"\nstandof_ft = 20.0\n[row.layout]\nfirst_ft = 3.0\n\
+         spacing_ft = 6.0\ncount = 3\nprefix = \"A\"\n",
+    )
+    .expect("write");
+    let out = run(&[
+        "inspect",
+        m.to_str().expect("utf-8"),
+        "--out",
+        tmp.path().join("o").to_str().expect("utf-8"),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("standof_ft"), "{err}");
+}
+
+#[test]
+fn a_row_with_a_missing_video_is_reported_and_batch_exits_2() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let good = tmp.path().join("good");
+    render("clean", 7, 24.0, &good);
+    // A second flight whose manifest names a video that does not exist, and a
+    // second row with a missing video in the good one's copy.
+    let bad = tmp.path().join("bad");
+    std::fs::create_dir_all(&bad).expect("mkdir");
+    let text = std::fs::read_to_string(good.join("flight.toml")).expect("manifest");
+    let with_missing_row = format!(
+        "{text}\n[[row]]\nid = \"B\"\nemitter = \"spinner\"\nbaseline = \"nope-b.mp4\"\n\
+         inspection = \"nope-i.mp4\"\nstandoff_ft = 20.0\n[row.layout]\nfirst_ft = 1.5\n\
+         spacing_ft = 3.0\ncount = 4\nprefix = \"B\"\n"
+    );
+    let two_rows = good.join("two-rows.toml");
+    std::fs::write(&two_rows, with_missing_row).expect("write");
+    std::fs::write(bad.join("flight.toml"), "[camera]\nhfov_deg = 45.0\n").expect("write");
+
+    let out_dir = tmp.path().join("out");
+    let out = run(&[
+        "batch",
+        good.to_str().expect("utf-8"),
+        bad.join("flight.toml").to_str().expect("utf-8"),
+        "--out",
+        out_dir.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: Value = serde_json::from_str(
+        &std::fs::read_to_string(out_dir.join("summary.json")).expect("summary.json"),
+    )
+    .expect("json");
+    let flights = summary["flights"].as_array().expect("flights");
+    assert_eq!(flights.len(), 3, "{summary:#}");
+    // good/flight.toml fully ok; two-rows.toml has row B failed; bad fails.
+    let by_manifest = |suffix: &str| {
+        flights
+            .iter()
+            .find(|f| f["manifest"].as_str().is_some_and(|m| m.ends_with(suffix)))
+            .unwrap_or_else(|| panic!("{suffix} in {summary:#}"))
+    };
+    assert_eq!(by_manifest("good/flight.toml")["ok"], true);
+    assert_eq!(by_manifest("two-rows.toml")["failed_rows"][0], "B");
+    assert_eq!(by_manifest("bad/flight.toml")["ok"], false);
+    // The failed row is still in its report, with the reason.
+    let report: Value = serde_json::from_str(
+        &std::fs::read_to_string(out_dir.join("two-rows/report.json")).expect("report"),
+    )
+    .expect("json");
+    assert_eq!(report["rows"][1]["id"], "B");
+    assert!(
+        report["rows"][1]["emitters"]
+            .as_array()
+            .is_some_and(|a| a.is_empty())
+    );
+    assert!(
+        report["rows"][1]["warnings"][0]
+            .as_str()
+            .is_some_and(|w| w.contains("nope")),
+        "{report:#}"
+    );
+    assert_eq!(
+        report["rows"][0]["emitters"].as_array().map(|a| a.len()),
+        Some(4)
+    );
+}
+
+#[test]
+fn eval_prints_the_figures() {
+    let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/inspect");
+    let text = run_ok(&[
+        "eval",
+        "--truth",
+        golden.join("truth.json").to_str().expect("utf-8"),
+        "--report",
+        golden.join("report.json").to_str().expect("utf-8"),
+    ]);
+    for needle in [
+        "any-fault F1",
+        "plug recall",
+        "partial_plug recall",
+        "gusher recall",
+        "zone accuracy",
+        "clean-row alarms",
+        "id shifts",
+    ] {
+        assert!(text.contains(needle), "{needle} missing in\n{text}");
+    }
+    let e: Value = serde_json::from_str(&run_ok(&[
+        "eval",
+        "--truth",
+        golden.join("truth.json").to_str().expect("utf-8"),
+        "--report",
+        golden.join("report.json").to_str().expect("utf-8"),
+        "--json",
+    ]))
+    .expect("json");
+    // The golden report misses the partial plug and calls the gusher a plug:
+    // 4 of 5 faults found (tp 4, fn 1, fp 0), F1 = 8/9.
+    assert_eq!(e["any_fault"]["true_positives"], 4);
+    assert_eq!(e["any_fault"]["false_negatives"], 1);
+    let f1 = e["any_fault"]["f1"].as_f64().expect("f1");
+    assert!((f1 - 8.0 / 9.0).abs() < 1e-9, "{f1}");
+    assert_eq!(e["per_status"][2]["recall"], 0.5);
+}

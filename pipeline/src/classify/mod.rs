@@ -214,6 +214,10 @@ pub struct RowEffects {
     d_inspection: Array2<f32>,
     /// Robust noise of the baseline's anchor fit, grey units.
     noise_baseline: f64,
+    /// Clear grey -> baseline grey (slope, intercept).
+    map_baseline: (f32, f32),
+    /// Clear grey -> inspection grey (slope, intercept).
+    map_inspection: (f32, f32),
     /// The row's own polarity reading.
     pub polarity: PolarityEstimate,
     /// Warnings from the normalisation.
@@ -243,7 +247,7 @@ fn clear_difference(
     what: &str,
     run: ArrayView2<'_, f32>,
     clear: ArrayView2<'_, f32>,
-) -> Result<(Array2<f32>, f64), Error> {
+) -> Result<(Array2<f32>, f64, (f32, f32)), Error> {
     let rows = covered_rows(run);
     if rows.len() < 20 {
         return Err(bad(row, format!("the {what} panorama covers too few rows")));
@@ -296,7 +300,7 @@ fn clear_difference(
         .and(&run)
         .and(&clear)
         .for_each(|o, &r, &c| *o = r - (a * c + b));
-    Ok((d, fit.sigma))
+    Ok((d, fit.sigma, (a, b)))
 }
 
 /// The grey direction of "toward the water temperature" for a polarity and palette.
@@ -328,8 +332,8 @@ pub fn row_effects(input: &RowInput<'_>) -> Result<RowEffects, Error> {
             "no clear run: this version needs the clear (unsprayed) pass to measure the spray effect",
         )
     })?;
-    let (d_b, noise_b) = clear_difference(input.id, "baseline", input.baseline, clear)?;
-    let (d_i, _) = clear_difference(input.id, "inspection", input.inspection, clear)?;
+    let (d_b, noise_b, map_b) = clear_difference(input.id, "baseline", input.baseline, clear)?;
+    let (d_i, _, map_i) = clear_difference(input.id, "inspection", input.inspection, clear)?;
     // Polarity from the middle rows (canopy for sure).
     let rows = covered_rows(input.inspection);
     let (lo, hi) = (rows[rows.len() * 3 / 10], rows[rows.len() * 7 / 10]);
@@ -359,6 +363,8 @@ pub fn row_effects(input: &RowInput<'_>) -> Result<RowEffects, Error> {
     }
     Ok(RowEffects {
         d_baseline: d_b,
+        map_baseline: map_b,
+        map_inspection: map_i,
         d_inspection: d_i,
         noise_baseline: noise_b,
         polarity: PolarityEstimate {
@@ -446,7 +452,6 @@ pub fn classify_row(
     let (h, w) = input.inspection.dim();
     let r_smooth = ((SMOOTH_FT / fpp).round() as usize).max(1);
     let eb = box_mean(effects.d_baseline.view(), r_smooth, r_smooth).mapv(|v| s * v);
-    let ei = box_mean(effects.d_inspection.view(), r_smooth, r_smooth).mapv(|v| s * v);
 
     // ---- canopy band from the baseline's row medians ----
     let col_step = (w / 800).max(1);
@@ -615,6 +620,17 @@ pub fn classify_row(
             }
         })
         .collect();
+
+    // ---- local re-alignment: the registration's residual error, per emitter cell ----
+    let (eb, ei) = realign(
+        input,
+        effects,
+        s,
+        &xs,
+        0.5 * geo.spacing_ft / fpp,
+        (y_lo, y_hi),
+        r_smooth,
+    );
 
     // ---- zone features ----
     let zones: Vec<(Zone, f64, f64)> = match geo.split_ft {
@@ -817,6 +833,123 @@ pub fn classify_row(
         warnings,
         canopy_band_px: (band.top_px, band.bottom_px),
     })
+}
+
+/// Largest local shift searched between the runs, pixels.
+const REALIGN_MAX_PX: i64 = 8;
+/// High-pass radius of the texture matched by the re-alignment, pixels.
+const REALIGN_HIGHPASS_PX: usize = 4;
+
+/// `a - box_mean(a)`: the texture (gaps, trunks, leaf clusters) shared by every run.
+fn high_pass(a: ArrayView2<'_, f32>) -> Array2<f32> {
+    let m = box_mean(a, REALIGN_HIGHPASS_PX, REALIGN_HIGHPASS_PX);
+    let mut out = a.to_owned();
+    Zip::from(&mut out).and(&m).for_each(|o, &m| *o -= m);
+    out
+}
+
+/// The integer shift `(dx, dy)` of `moving` that best matches `fixed` (normalised
+/// cross-correlation of high-passed texture) over the window `xs x ys`.
+fn best_shift(
+    fixed: &Array2<f32>,
+    moving: &Array2<f32>,
+    xr: (usize, usize),
+    yr: (usize, usize),
+) -> (i64, i64) {
+    const STEP: usize = 2;
+    let (h, w) = fixed.dim();
+    let mut best = (f64::MIN, (0i64, 0i64));
+    for dy in -REALIGN_MAX_PX..=REALIGN_MAX_PX {
+        for dx in -REALIGN_MAX_PX..=REALIGN_MAX_PX {
+            let (mut sab, mut saa, mut sbb) = (0f64, 0f64, 0f64);
+            for y in (yr.0..yr.1).step_by(STEP) {
+                let my = y as i64 + dy;
+                if my < 0 || my >= h as i64 {
+                    continue;
+                }
+                for x in (xr.0..xr.1).step_by(STEP) {
+                    let mx = x as i64 + dx;
+                    if mx < 0 || mx >= w as i64 {
+                        continue;
+                    }
+                    let a = f64::from(fixed[(y, x)]);
+                    let b = f64::from(moving[(my as usize, mx as usize)]);
+                    if a.is_finite() && b.is_finite() {
+                        sab += a * b;
+                        saa += a * a;
+                        sbb += b * b;
+                    }
+                }
+            }
+            let ncc = if saa > 0.0 && sbb > 0.0 {
+                sab / (saa * sbb).sqrt()
+            } else {
+                f64::MIN
+            };
+            // Prefer the smaller shift on ties (no texture: no shift).
+            let ncc = ncc - 1e-6 * (dx.abs() + dy.abs()) as f64;
+            if ncc > best.0 {
+                best = (ncc, (dx, dy));
+            }
+        }
+    }
+    best.1
+}
+
+/// The baseline and inspection effect maps rebuilt cell by cell (one cell per
+/// emitter) with the baseline and clear runs shifted to best match the
+/// inspection locally, then smoothed. Columns outside every cell keep no shift.
+fn realign(
+    input: &RowInput<'_>,
+    effects: &RowEffects,
+    s: f32,
+    xs: &[f64],
+    half_cell_px: f64,
+    rows: (usize, usize),
+    r_smooth: usize,
+) -> (Array2<f32>, Array2<f32>) {
+    let (h, w) = input.inspection.dim();
+    let mut d_b = effects.d_baseline.clone();
+    let mut d_i = effects.d_inspection.clone();
+    let Some(clear) = input.clear else {
+        let eb = box_mean(d_b.view(), r_smooth, r_smooth).mapv(|v| s * v);
+        let ei = box_mean(d_i.view(), r_smooth, r_smooth).mapv(|v| s * v);
+        return (eb, ei);
+    };
+    let hp_i = high_pass(input.inspection);
+    let hp_b = high_pass(input.baseline);
+    let hp_c = high_pass(clear);
+    let (ab, bb) = effects.map_baseline;
+    let (ai, bi) = effects.map_inspection;
+    let at = |a: &ArrayView2<'_, f32>, y: i64, x: i64| -> f32 {
+        if y < 0 || x < 0 || y >= h as i64 || x >= w as i64 {
+            f32::NAN
+        } else {
+            a[(y as usize, x as usize)]
+        }
+    };
+    for &xc in xs {
+        let xa = (xc - half_cell_px).max(0.0) as usize;
+        let xb = ((xc + half_cell_px).max(0.0) as usize).min(w);
+        if xa >= xb || rows.0 >= rows.1 {
+            continue;
+        }
+        let sb = best_shift(&hp_i, &hp_b, (xa, xb), rows);
+        let sc = best_shift(&hp_i, &hp_c, (xa, xb), rows);
+        for y in 0..h {
+            for x in xa..xb {
+                let (yi, xi) = (y as i64, x as i64);
+                let c = at(&clear, yi + sc.1, xi + sc.0);
+                let b = at(&input.baseline, yi + sb.1, xi + sb.0);
+                let i = input.inspection[(y, x)];
+                d_b[(y, x)] = b - (ab * c + bb);
+                d_i[(y, x)] = i - (ai * c + bi);
+            }
+        }
+    }
+    let eb = box_mean(d_b.view(), r_smooth, r_smooth).mapv(|v| s * v);
+    let ei = box_mean(d_i.view(), r_smooth, r_smooth).mapv(|v| s * v);
+    (eb, ei)
 }
 
 /// Status, zone and score of one emitter from its features.

@@ -53,6 +53,7 @@ td.num { text-align:right; font-variant-numeric: tabular-nums; }
 .legend span { margin-right:16px; }
 .sw { display:inline-block; width:12px; height:12px; vertical-align:-1px; margin-right:4px; border-radius:2px; }
 svg text { font-family: system-ui, sans-serif; }
+details { margin:14px 0; } summary { cursor:pointer; color:var(--muted); }
 footer { color:var(--muted); font-size:12px; margin-top:30px; }
 "#;
 
@@ -314,14 +315,36 @@ pub fn report_html(report: &Report, images: &[Option<RowImages>]) -> Result<Stri
         .flat_map(|r| r.warnings.iter().map(move |w| (r.id.as_str(), w.as_str())))
         .collect();
     if !warnings.is_empty() {
-        h.push_str("<h2>Warnings</h2>");
-        for (row, w) in warnings {
+        // Failed rows first and in view; the technical notes folded away.
+        let (failed_w, notes): (Vec<_>, Vec<_>) = warnings
+            .into_iter()
+            .partition(|(row, _)| failed.iter().any(|f| f.id == *row));
+        if !failed_w.is_empty() {
+            h.push_str("<h2>Rows that could not be inspected</h2>");
+            for (row, w) in failed_w {
+                let _ = write!(
+                    h,
+                    r#"<div class="warn failed">Row <b>{}</b>: {}</div>"#,
+                    esc(row),
+                    esc(w)
+                );
+            }
+        }
+        if !notes.is_empty() {
             let _ = write!(
                 h,
-                r#"<div class="warn">Row <b>{}</b>: {}</div>"#,
-                esc(row),
-                esc(w)
+                "<details><summary>{} technical note(s) from stitching and classification</summary>",
+                notes.len()
             );
+            for (row, w) in notes {
+                let _ = write!(
+                    h,
+                    r#"<div class="warn">Row <b>{}</b>: {}</div>"#,
+                    esc(row),
+                    esc(w)
+                );
+            }
+            h.push_str("</details>");
         }
     }
     // Rows.
