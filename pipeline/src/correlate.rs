@@ -46,17 +46,16 @@ pub fn phase_shift(a: &[f32], b: &[f32], w: usize, h: usize) -> Result<Shift, Er
     let mb = Mat::new_rows_cols_with_data(hi, wi, b)?;
     WINDOWS.with(|cell| {
         let mut cache = cell.borrow_mut();
-        if !cache.contains_key(&(wi, hi)) {
-            let mut win = Mat::default();
-            imgproc::create_hanning_window(&mut win, Size::new(wi, hi), opencv::core::CV_32F)?;
-            cache.insert((wi, hi), win);
-        }
-        let win = cache.get(&(wi, hi)).ok_or(Error::InvalidConfig {
-            name: "window",
-            reason: "cache".into(),
-        })?;
+        let win = match cache.entry((wi, hi)) {
+            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::hash_map::Entry::Vacant(e) => {
+                let mut win = Mat::default();
+                imgproc::create_hanning_window(&mut win, Size::new(wi, hi), opencv::core::CV_32F)?;
+                e.insert(win)
+            }
+        };
         let mut response = 0.0;
-        let p = imgproc::phase_correlate(&ma, &mb, win, Some(&mut response))?;
+        let p = imgproc::phase_correlate(&ma, &mb, &*win, Some(&mut response))?;
         Ok(Shift {
             dx: p.x,
             dy: p.y,

@@ -249,7 +249,7 @@ pub fn sweep(
     let (min_x, max_x) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
     });
-    let x_origin = if cfg.speed_px >= 0.0 { -min_x } else { -min_x };
+    let x_origin = -min_x;
     let need_w = (max_x - min_x + fw as f64 + 2.0) * s;
     let need_h = (2.0 * cfg.jitter_y_px + fh as f64 + 2.0) * s;
     if need_w > scene.width as f64 || need_h > scene.height as f64 {

@@ -544,7 +544,7 @@ impl VideoWriter {
             path: path.clone(),
             reason,
         };
-        if width == 0 || height == 0 || width % 2 != 0 || height % 2 != 0 {
+        if width == 0 || height == 0 || !width.is_multiple_of(2) || !height.is_multiple_of(2) {
             return Err(err(format!(
                 "frame size {width}x{height} must be even and non-zero"
             )));

@@ -350,7 +350,7 @@ fn decode(
         flat.add(&centred(&s));
         small.push(s);
         times.push(frame.t_s);
-        if frame.index % every == 0 {
+        if frame.index.is_multiple_of(every) {
             full.push((frame.index, frame.data.clone()));
             if full.len() * frame_bytes > config.full_frame_budget_bytes {
                 // Unknown length and over budget: keep every other candidate.
@@ -367,7 +367,7 @@ fn decode(
                 None => last = Some((frame.index, frame.data.clone())),
             }
         }
-        if frame.index % 16 == 0 {
+        if frame.index.is_multiple_of(16) {
             progress(frame.index as u64 + 1, total);
         }
     }
@@ -703,7 +703,6 @@ fn stitch_decoded(
             fit_grey_map(&from, &to)
         })
         .collect();
-    if std::env::var_os("ORCHARD_DEBUG").is_some() { for (c, r) in rel.iter().enumerate() { eprintln!("rel {c} {:?}", r); } }
     let failed = rel.iter().filter(|r| r.is_none()).count();
     if failed > 0 {
         warnings.push(format!(
