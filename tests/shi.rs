@@ -453,3 +453,20 @@ fn identify_from_a_csv_round_trip() {
         "column",
     );
 }
+
+#[test]
+fn region_factor_unit_zero_flag() {
+    // s = 0 is a zero: the ZOH's DT zero sits on z = 1, so the strict count finds no
+    // feasible period; dividing the structural zero out leaves a minimum-phase system.
+    let tf = "s*(s+3)/((s+1)*(s+2)*(s+4))";
+    let args = [
+        "shi", "region", "--tf", tf, "--hold", "zoshi", "--duty", "1:1:1", "--period", "0.1:2:20",
+        "--json",
+    ];
+    let strict: Value = serde_json::from_str(&util::run_ok(&args)).expect("JSON");
+    assert!(strict["smallest_period_by_duty"][0].is_null());
+    let mut factored_args = args.to_vec();
+    factored_args.push("--factor-unit-zero");
+    let factored: Value = serde_json::from_str(&util::run_ok(&factored_args)).expect("JSON");
+    assert!(factored["smallest_period_by_duty"][0].as_f64().is_some());
+}

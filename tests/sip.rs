@@ -129,6 +129,25 @@ fn sip_region_both_outputs() {
 }
 
 #[test]
+fn sip_region_zoh_line_starts_at_0_89_s() {
+    // Fig. 3.6's ZOH line (SPSHI, p = 1): the angle path's structural z = 1 zero is
+    // factored out (the thesis' convention), so both outputs are feasible from 0.89 s.
+    let v = json(&[
+        "sip",
+        "region",
+        "--hold",
+        "spshi",
+        "--duty",
+        "1:1:1",
+        "--period",
+        "0.5:2:151",
+        "--json",
+    ]);
+    let first = v["smallest_period_by_duty"][0].as_f64().unwrap_or(0.0);
+    assert!((first - 0.8904).abs() < 2e-4, "{first}");
+}
+
+#[test]
 fn segway_simulate_default_sweeps_g_rd() {
     let v = json(&["segway", "simulate", "--segment", "10", "--json"]);
     let segs = v["segments"].as_array().expect("segments");

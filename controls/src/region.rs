@@ -20,6 +20,26 @@
 //! whole grid column. The reference path ([`Method::Reference`]) runs the exact
 //! augmented exponential and the Rosenbrock zeros; tests cross-check the two.
 //! Plants with repeated poles use the reference path.
+//!
+//! # Zeros on the unit circle, and the structural zero at z = 1
+//! Both paths use the same criterion: every zero with `|z| < 1 - m`,
+//! `m = `[`MINIMUM_PHASE_MARGIN`] (`1e-6`); a zero on the unit circle is *not*
+//! strictly inside, so it is not minimum phase. The fast path tests
+//! `N((1 - m) z)` with Schur-Cohn, the exact path compares `|z|` with `1 - m`.
+//!
+//! A continuous zero at s = 0 (DC gain 0, e.g. the SIP's pendulum angle) has an
+//! image *exactly* at z = 1 under a constant hold (ZOSHI, or SPSHI at p = 1): the
+//! hold keeps the DC gain, `G_d(1) = G(0) = 0`, for every period. The switched
+//! holds (p < 1, or FTSHI/BTSHI) keep no such zero. [`StructuralZero`] chooses
+//! what to do with it:
+//! - [`StructuralZero::Count`] (default): it is on the circle, so a constant hold
+//!   is never feasible for such a plant.
+//! - [`StructuralZero::FactorOut`]: the known factor `(z - 1)` is divided out of
+//!   the DT numerator (fast path) or the one zero nearest z = 1 is dropped (exact
+//!   path) before the test, only for a constant hold and only when `|G(0)|` is
+//!   negligible ([`DC_ZERO_REL_TOL`]). This is the convention of the study's
+//!   Fig. 3.6, whose ZOH line starts at 0.89 s: with the strict count the angle
+//!   path has no ZOH line at all. `orchard sip region` uses it.
 
 use num_complex::Complex64;
 use rayon::prelude::*;
@@ -28,7 +48,7 @@ use crate::Error;
 use crate::discretize::shi_c2d;
 use crate::hold::{Amplitude, Hold};
 use crate::lti::{POLY_TRIM_REL_TOL, StateSpace, Timebase, poly_eval_c};
-use crate::zeros::{MINIMUM_PHASE_MARGIN, is_minimum_phase};
+use crate::zeros::{MINIMUM_PHASE_MARGIN, is_minimum_phase, is_stable_zero, transmission_zeros};
 
 /// Default bisection tolerance for the refined boundaries (period in seconds, duty).
 pub const DEFAULT_BOUNDARY_TOL: f64 = 1e-4;
@@ -42,6 +62,21 @@ const REPEATED_POLE_REL_TOL: f64 = 1e-7;
 const PHI_SERIES_RADIUS: f64 = 0.5;
 /// Taylor terms of the phi series (0.5^18 / 18! is far below 1e-16).
 const PHI_SERIES_TERMS: usize = 18;
+
+/// `|G(0)|` below this fraction of the plant's gain scale (`max |G(j|lambda_i|)|`
+/// over its poles) means a zero at s = 0 ([`StructuralZero::FactorOut`]).
+pub const DC_ZERO_REL_TOL: f64 = 1e-9;
+
+/// What to do with the structural zero at z = 1 of a constant hold applied to a
+/// plant with a zero at s = 0 (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StructuralZero {
+    /// Count it: it lies on the unit circle, so the point is not minimum phase.
+    #[default]
+    Count,
+    /// Divide it out before the minimum-phase test (the study's Fig. 3.6 convention).
+    FactorOut,
+}
 
 /// How minimum phase is decided at each point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -133,6 +168,8 @@ pub struct RegionConfig {
     pub boundary_tol: f64,
     /// Evaluation method. By default, [`Method::Auto`].
     pub method: Method,
+    /// The structural z = 1 zero convention. By default, [`StructuralZero::Count`].
+    pub structural_zero: StructuralZero,
 }
 
 impl RegionConfig {
@@ -144,6 +181,7 @@ impl RegionConfig {
             period_s,
             boundary_tol: DEFAULT_BOUNDARY_TOL,
             method: Method::Auto,
+            structural_zero: StructuralZero::Count,
         }
     }
 }
@@ -174,7 +212,13 @@ pub enum Oracle {
     /// Modal closed forms + Schur-Cohn.
     Modal(ModalPlant),
     /// Exact discretisation + Rosenbrock zeros.
-    Reference(StateSpace),
+    Reference {
+        /// The continuous plant.
+        sys: StateSpace,
+        /// Drop the structural z = 1 zero of a constant hold ([`StructuralZero::FactorOut`]
+        /// on a plant with a zero at s = 0).
+        factor_unit_zero: bool,
+    },
     /// A single-input, multi-output plant: feasible when the DT transfer function
     /// of *every* output is minimum phase (the common area of Fig. 3.6).
     AllOutputs(Vec<Oracle>),
@@ -189,6 +233,18 @@ impl Oracle {
     /// [`Error::WrongTimebase`], [`Error::DimensionMismatch`] (several inputs),
     /// [`Error::UnstablePlant`] (the study's feasible regions are for stable plants).
     pub fn new(sys: &StateSpace, method: Method) -> Result<Self, Error> {
+        Self::with_structural_zero(sys, method, StructuralZero::Count)
+    }
+
+    /// [`Oracle::new`] with a choice of the structural z = 1 zero convention.
+    ///
+    /// # Errors
+    /// As [`Oracle::new`].
+    pub fn with_structural_zero(
+        sys: &StateSpace,
+        method: Method,
+        structural_zero: StructuralZero,
+    ) -> Result<Self, Error> {
         if sys.timebase != Timebase::Continuous {
             return Err(Error::WrongTimebase {
                 what: "feasible regions need a continuous-time plant".into(),
@@ -205,15 +261,26 @@ impl Oracle {
         sys.require_stable("the feasible-region analysis")?;
         if sys.outputs() > 1 {
             let each = (0..sys.outputs())
-                .map(|k| Self::new(&sys.select_output(k)?, method))
+                .map(|k| {
+                    Self::with_structural_zero(&sys.select_output(k)?, method, structural_zero)
+                })
                 .collect::<Result<Vec<_>, Error>>()?;
             return Ok(Self::AllOutputs(each));
         }
+        let factor_unit_zero =
+            structural_zero == StructuralZero::FactorOut && has_zero_at_origin(sys)?;
+        let reference = || Self::Reference {
+            sys: sys.clone(),
+            factor_unit_zero,
+        };
         match method {
-            Method::Reference => Ok(Self::Reference(sys.clone())),
+            Method::Reference => Ok(reference()),
             Method::Auto => match ModalPlant::new(sys) {
-                Ok(m) => Ok(Self::Modal(m)),
-                Err(Error::Numerical { .. }) => Ok(Self::Reference(sys.clone())),
+                Ok(mut m) => {
+                    m.factor_unit_zero = factor_unit_zero;
+                    Ok(Self::Modal(m))
+                }
+                Err(Error::Numerical { .. }) => Ok(reference()),
                 Err(e) => Err(e),
             },
         }
@@ -225,9 +292,27 @@ impl Oracle {
         match self {
             Self::Modal(m) => m.period(period_s).is_feasible(hold, duty),
             Self::AllOutputs(each) => each.iter().all(|o| o.is_feasible(hold, duty, period_s)),
-            Self::Reference(sys) => shi_c2d(sys, hold, period_s, duty, Amplitude::UnitHeight)
-                .and_then(|dt| is_minimum_phase(&dt))
-                .unwrap_or(false),
+            Self::Reference {
+                sys,
+                factor_unit_zero,
+            } => {
+                let factor = *factor_unit_zero && is_constant_hold(hold, duty);
+                shi_c2d(sys, hold, period_s, duty, Amplitude::UnitHeight)
+                    .and_then(|dt| {
+                        if !factor {
+                            return is_minimum_phase(&dt);
+                        }
+                        let mut z = transmission_zeros(&dt)?;
+                        // Drop the one zero nearest z = 1 (the structural one).
+                        if let Some(k) = (0..z.len())
+                            .min_by(|&a, &b| (z[a] - 1.0).norm().total_cmp(&(z[b] - 1.0).norm()))
+                        {
+                            z.swap_remove(k);
+                        }
+                        Ok(z.iter().all(|&z| is_stable_zero(z, dt.timebase)))
+                    })
+                    .unwrap_or(false)
+            }
         }
     }
 
@@ -255,7 +340,7 @@ impl Oracle {
                 }
                 col
             }
-            Self::Reference(_) => duties
+            Self::Reference { .. } => duties
                 .iter()
                 .map(|&p| self.is_feasible(hold, p, period_s))
                 .collect(),
@@ -277,6 +362,9 @@ pub struct ModalPlant {
     /// One pole of each complex-conjugate pair (Im > 0) and its residue; the
     /// partner contributes the complex conjugate, so only the real part is kept.
     pair_modes: Vec<(Complex64, Complex64)>,
+    /// Divide `(z - 1)` out of the numerator of a constant hold
+    /// ([`StructuralZero::FactorOut`] on a plant with a zero at s = 0).
+    factor_unit_zero: bool,
 }
 
 impl ModalPlant {
@@ -339,6 +427,7 @@ impl ModalPlant {
             d,
             real_modes,
             pair_modes,
+            factor_unit_zero: false,
         })
     }
 
@@ -517,6 +606,19 @@ impl PeriodContext<'_> {
             return false;
         }
         self.numerator_into(hold, duty, num);
+        let mut len = num.len();
+        if self.plant.factor_unit_zero && is_constant_hold(hold, duty) && len > 1 {
+            // N(z) = (z - 1) Q(z): synthetic division from the top (ascending
+            // coefficients); the remainder N(1) ~ 0 is dropped.
+            let mut carry = 0.0;
+            for k in (1..len).rev() {
+                carry += num[k];
+                num[k] = carry;
+            }
+            num.copy_within(1..len, 0);
+            len -= 1;
+        }
+        let num = &mut num[..len];
         // Roots strictly inside radius 1 - margin: test N((1 - margin) z) instead.
         let r = 1.0 - MINIMUM_PHASE_MARGIN;
         let mut rk = 1.0;
@@ -524,7 +626,7 @@ impl PeriodContext<'_> {
             *v *= rk;
             rk *= r;
         }
-        schur_stable_in(num, tmp)
+        schur_stable_in(num, &mut tmp[..len])
     }
 
     /// Feasibility for every duty of a column, reusing two scratch buffers.
@@ -536,6 +638,29 @@ impl PeriodContext<'_> {
             .map(|&p| self.is_feasible_with(hold, p, &mut num, &mut tmp))
             .collect()
     }
+}
+
+/// A hold that is constant over the whole period (ZOSHI, or SPSHI at p = 1): it
+/// keeps the DC gain, so a zero at s = 0 maps exactly to z = 1.
+fn is_constant_hold(hold: Hold, duty: f64) -> bool {
+    match hold {
+        Hold::Zoshi => true,
+        Hold::Spshi => duty >= 1.0,
+        Hold::Ftshi | Hold::Btshi => false,
+    }
+}
+
+/// True when the SISO plant's DC gain is negligible against its gain scale
+/// (`max |G(j|lambda_i|)|` over the poles, and `|D|`): a zero at s = 0.
+fn has_zero_at_origin(sys: &StateSpace) -> Result<bool, Error> {
+    let tf = sys.to_tf(0, 0)?;
+    let gain = |s: Complex64| (poly_eval_c(&tf.num, s) / poly_eval_c(&tf.den, s)).norm();
+    let scale = sys
+        .try_poles()?
+        .iter()
+        .map(|l| gain(Complex64::new(0.0, l.norm().max(f64::MIN_POSITIVE))))
+        .fold(sys.d[(0, 0)].abs(), f64::max);
+    Ok(gain(Complex64::new(0.0, 0.0)) <= DC_ZERO_REL_TOL * scale)
 }
 
 /// `phi1(x) = (e^x - 1)/x` and `phi2(x) = (e^x - 1 - x)/x^2`, given `ex = e^x`.
@@ -663,7 +788,7 @@ pub fn feasible_region(sys: &StateSpace, cfg: &RegionConfig) -> Result<Region, E
             what: format!("boundary tolerance {} must be > 0", cfg.boundary_tol),
         });
     }
-    let oracle = Oracle::new(sys, cfg.method)?;
+    let oracle = Oracle::with_structural_zero(sys, cfg.method, cfg.structural_zero)?;
     let hold = cfg.hold;
     let duty = cfg.duty.values();
     let period = cfg.period_s.values();
@@ -1052,6 +1177,52 @@ mod tests {
                 }
             }
         }
+        Ok(())
+    }
+
+    #[test]
+    fn zero_at_origin_gives_z_one_under_every_constant_hold() -> Result<(), Error> {
+        // A continuous zero at s = 0 keeps G_d(1) = G(0) = 0 under a constant hold
+        // (ZOSHI at any duty, SPSHI at p = 1) for every period; the switched holds
+        // (p < 1, FTSHI, BTSHI) do not keep it.
+        let sys = parse_tf("s*(s+3)/((s+1)*(s+2)*(s+4))")?.to_ss()?;
+        let nearest = |hold: Hold, duty: f64, period: f64| -> Result<f64, Error> {
+            let dt = shi_c2d(&sys, hold, period, duty, Amplitude::UnitHeight)?;
+            let z = crate::zeros::transmission_zeros(&dt)?;
+            Ok(z.iter()
+                .map(|z| (z - 1.0).norm())
+                .fold(f64::INFINITY, f64::min))
+        };
+        for k in 1..=40 {
+            let period = 0.05 * k as f64;
+            for (hold, duty) in [(Hold::Zoshi, 0.3), (Hold::Zoshi, 1.0), (Hold::Spshi, 1.0)] {
+                let d = nearest(hold, duty, period)?;
+                assert!(d < 1e-9, "{hold} p={duty} delta={period}: {d}");
+            }
+            for hold in [Hold::Spshi, Hold::Ftshi, Hold::Btshi] {
+                let d = nearest(hold, 0.5, period)?;
+                assert!(d > 1e-4, "{hold} p=0.5 delta={period}: {d}");
+            }
+        }
+        // Strict count: never feasible; factored out: the remaining zero (-3 maps
+        // to e^{-3 delta}, plus the sampling zero) decides.
+        let strict = Oracle::new(&sys, Method::Auto)?;
+        let factored = Oracle::with_structural_zero(&sys, Method::Auto, StructuralZero::FactorOut)?;
+        let exact =
+            Oracle::with_structural_zero(&sys, Method::Reference, StructuralZero::FactorOut)?;
+        let mut feasible = 0;
+        for k in 1..=40 {
+            let period = 0.05 * k as f64;
+            assert!(!strict.is_feasible(Hold::Zoshi, 1.0, period));
+            let f = factored.is_feasible(Hold::Zoshi, 1.0, period);
+            assert_eq!(
+                f,
+                exact.is_feasible(Hold::Zoshi, 1.0, period),
+                "delta={period}"
+            );
+            feasible += usize::from(f);
+        }
+        assert!(feasible > 0);
         Ok(())
     }
 }

@@ -14,7 +14,7 @@
 //! this is accurate to ~1e-10; it gives the *invariant* zeros, which are the
 //! transmission zeros of a minimal realisation (no cancellation is attempted).
 //! For a continuous zero at s = 0 the sampled image lies exactly on z = 1: the
-//! minimum-phase test uses a small margin ([`MINIMUM_PHASE_MARGIN`]) so that such a
+//! minimum-phase test uses a margin ([`MINIMUM_PHASE_MARGIN`]) so that such a
 //! zero is never classified as inside the unit circle by rounding.
 
 use nalgebra::DMatrix;
@@ -25,7 +25,14 @@ use crate::lti::{StateSpace, Timebase, poly_roots, trim_poly};
 
 /// Zeros within this distance of the stability boundary (|z| = 1, or Re s = 0
 /// relative to max(1, |s|)) count as *not* minimum phase.
-pub const MINIMUM_PHASE_MARGIN: f64 = 1e-9;
+///
+/// 1e-6, not a few ulps: a *double* continuous zero at s = 0 (the SIP's pendulum
+/// angle) samples to a pair within 1e-9..1e-5 of z = 1 at small periods, and a
+/// double root is only resolved to about `sqrt(eps) * scale` (1e-8 here). With a
+/// margin in that noise band the fast and the exact region paths decided such
+/// points differently; at 1e-6 the decision radius lies well outside it.
+/// Boundaries move by less than the bisection tolerance.
+pub const MINIMUM_PHASE_MARGIN: f64 = 1e-6;
 
 /// Coefficients (descending powers, degree <= n) of `det [[sI - A, -B], [C, D]]`
 /// for a square system. For SISO systems this is the transfer-function numerator

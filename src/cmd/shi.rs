@@ -10,7 +10,7 @@ use orchard_controls::hold::{Amplitude, Hold};
 use orchard_controls::lti::{StateSpace, Timebase};
 use orchard_controls::nalgebra::DMatrix;
 use orchard_controls::num_complex::Complex64;
-use orchard_controls::region::{Grid, Method, RegionConfig, feasible_region};
+use orchard_controls::region::{Grid, Method, RegionConfig, StructuralZero, feasible_region};
 use orchard_controls::{hil, parse, plot, prbs, sysid, zeros};
 use serde_json::{Value, json};
 
@@ -139,6 +139,10 @@ enum ShiCommand {
         /// Use the exact (slow) reference method at every point.
         #[arg(long)]
         reference: bool,
+        /// Divide out the structural z = 1 zero of a constant hold when the plant has
+        /// a zero at s = 0 (the study's Fig. 3.6 convention; default: count it).
+        #[arg(long)]
+        factor_unit_zero: bool,
         /// Draw the region (.png or .svg).
         #[arg(long)]
         plot: Option<PathBuf>,
@@ -373,6 +377,7 @@ pub fn run_shi(args: ShiArgs) -> anyhow::Result<ExitCode> {
             period,
             tol,
             reference,
+            factor_unit_zero,
             plot: plot_path,
             json: _,
         } => {
@@ -383,6 +388,11 @@ pub fn run_shi(args: ShiArgs) -> anyhow::Result<ExitCode> {
                     Method::Reference
                 } else {
                     Method::Auto
+                },
+                structural_zero: if factor_unit_zero {
+                    StructuralZero::FactorOut
+                } else {
+                    StructuralZero::Count
                 },
                 ..RegionConfig::new(hold.into(), Grid::parse(&duty)?, Grid::parse(&period)?)
             };

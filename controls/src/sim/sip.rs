@@ -16,7 +16,7 @@ use crate::discretize::shi_c2d;
 use crate::hold::{Amplitude, Hold, HoldShape};
 use crate::lqr::{LqrSolution, dlqr, lqr};
 use crate::lti::StateSpace;
-use crate::region::{Grid, Region, RegionConfig, feasible_region};
+use crate::region::{Grid, Region, RegionConfig, StructuralZero, feasible_region};
 use crate::sim::pendulum::{FrictionModel, InputModel, SipParams};
 use crate::sim::sensors::{FilteredDerivative, hold_tick_average, quantise, saturate};
 use crate::sim::{Segment, Trace, segment_stats};
@@ -466,6 +466,12 @@ pub struct SipRegion {
 /// the smaller of the two outputs' values (exact when, at a given period, each output's
 /// feasible duties form an interval reaching down to the grid's lowest duty, as here).
 ///
+/// Uses the study's convention for Fig. 3.6, [`StructuralZero::FactorOut`]: the
+/// angle path's DC gain is 0, so under a constant hold (SPSHI at p = 1, the ZOH
+/// line) its DT system has a zero exactly at z = 1 for every period; that zero is
+/// divided out, and the remaining zeros make the ZOH line start at 0.89 s as in the
+/// thesis. (With [`StructuralZero::Count`] the angle path's ZOH line is empty.)
+///
 /// # Errors
 /// From [`feasible_region`].
 pub fn region(
@@ -474,7 +480,10 @@ pub fn region(
     duty: Grid,
     period_s: Grid,
 ) -> Result<SipRegion, Error> {
-    let cfg = RegionConfig::new(hold, duty, period_s);
+    let cfg = RegionConfig {
+        structural_zero: StructuralZero::FactorOut,
+        ..RegionConfig::new(hold, duty, period_s)
+    };
     let cart = feasible_region(&design.closed_loop.select_output(0)?, &cfg)?;
     let angle = feasible_region(&design.closed_loop.select_output(1)?, &cfg)?;
     let both = intersect_regions(&cart, &angle);
@@ -720,6 +729,70 @@ mod tests {
         };
         assert!(largest_other(0.885)? > 1.0);
         assert!(largest_other(0.895)? < 1.0);
+        Ok(())
+    }
+
+    #[test]
+    fn fast_and_exact_paths_agree_on_the_angle_path() -> Result<(), Error> {
+        // The angle path has a double zero at s = 0: at small periods its DT images
+        // lie within 1e-9..1e-5 of z = 1, the hardest case for the fast path.
+        use crate::region::{Method, Oracle, StructuralZero};
+        let d = design(&SipParams::default(), INNER_Q_DIAG, INNER_R)?;
+        let sys = d.closed_loop.select_output(1)?;
+        let periods: Vec<f64> = (1..=20)
+            .map(|k| 0.001 * k as f64)
+            .chain((1..=20).map(|k| 0.05 * k as f64))
+            .collect();
+        let duties: Vec<f64> = (1..=20).map(|k| 0.05 * k as f64).collect();
+        let (mut compared, mut feasible_small) = (0, 0);
+        for convention in [StructuralZero::Count, StructuralZero::FactorOut] {
+            let fast = Oracle::with_structural_zero(&sys, Method::Auto, convention)?;
+            assert!(matches!(fast, Oracle::Modal(_)));
+            let exact = Oracle::with_structural_zero(&sys, Method::Reference, convention)?;
+            for hold in Hold::ALL {
+                let f = fast.grid(hold, &duties, &periods);
+                let e = exact.grid(hold, &duties, &periods);
+                for (i, p) in duties.iter().enumerate() {
+                    for (j, t) in periods.iter().enumerate() {
+                        assert_eq!(f[i][j], e[i][j], "{convention:?} {hold} p={p} delta={t}");
+                        compared += 1;
+                        feasible_small += usize::from(f[i][j] && *t <= 0.02);
+                    }
+                }
+            }
+        }
+        assert_eq!(compared, 2 * 4 * 20 * 40);
+        // Not vacuous: the switched holds' pair near z = 1 is inside at some small periods.
+        assert!(feasible_small > 0);
+        Ok(())
+    }
+
+    #[test]
+    fn zoh_line_of_fig_3_6_starts_at_0_89_s() -> Result<(), Error> {
+        // sim::sip::region factors out the angle path's structural z = 1 zero (the
+        // thesis' convention): the ZOH line (SPSHI, p = 1) starts at 0.8904 s.
+        let d = design(&SipParams::default(), INNER_Q_DIAG, INNER_R)?;
+        let r = region(
+            &d,
+            Hold::Spshi,
+            Grid::new(1.0, 1.0, 1),
+            Grid::new(0.5, 2.0, 151),
+        )?;
+        assert_abs_diff_eq!(
+            r.angle.smallest_period_by_duty[0].unwrap_or(0.0),
+            0.8904,
+            epsilon = 2e-4
+        );
+        // Counting the zero on the circle, the angle path has no ZOH line.
+        let strict = crate::region::feasible_region(
+            &d.closed_loop.select_output(1)?,
+            &RegionConfig::new(
+                Hold::Spshi,
+                Grid::new(1.0, 1.0, 1),
+                Grid::new(0.5, 2.0, 151),
+            ),
+        )?;
+        assert_eq!(strict.smallest_period_by_duty[0], None);
         Ok(())
     }
 }
