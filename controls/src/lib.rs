@@ -16,6 +16,14 @@
 //!   COVER and ERA identification.
 //! - [`hil`]: the RC-filter robustness study (Table 2.3, Fig. 2.10).
 //! - [`plot`]: the chapter's figures (PNG/SVG).
+//! - [`lqr`]: continuous and discrete LQR ([`lqr::lqr`], [`lqr::dlqr`]); Riccati
+//!   solvers without a Schur form ([`lqr::care`]: matrix sign function,
+//!   [`lqr::dare`]: structure-preserving doubling), each polished by Newton steps.
+//! - [`sim`]: the experiments of chapters 3-4: the Quanser SIP
+//!   ([`sim::pendulum`], [`sim::sip`]: inner LQR (3.39), outer SHI DLQR, the 300 s
+//!   protocol of Table 3.2, Fig. 3.6 regions), the mini Segway ([`sim::segway`],
+//!   [`sim::segway_experiment`]: (4.32), Tables 4.2-4.4, Figs. 4.7/4.17), their
+//!   sensors ([`sim::sensors`]) and figures ([`sim::plots`]).
 //!
 //! ```
 //! use orchard_controls::{discretize::shi_c2d, hold::{Amplitude, Hold}, parse::parse_tf, zeros};
@@ -27,6 +35,12 @@
 //! // ... but with a forward-triangle hold at 80 % duty it is minimum phase.
 //! let ft = shi_c2d(&g, Hold::Ftshi, 0.5, 0.8, Amplitude::UnitHeight)?;
 //! assert!(zeros::is_minimum_phase(&ft)?);
+//!
+//! // Chapter 3: the SIP's inner LQR reproduces the printed gain (3.38)
+//! // (the thesis prints -K: 41.83, -189.84, 47.85, -28.09).
+//! use orchard_controls::sim::{pendulum::SipParams, sip};
+//! let d = sip::design(&SipParams::default(), sip::INNER_Q_DIAG, sip::INNER_R)?;
+//! assert!((d.inner.gain[(0, 1)] - 189.84).abs() < 0.01);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 

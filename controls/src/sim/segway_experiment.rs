@@ -38,7 +38,7 @@ pub const ENCODER_COUNTS_PER_REV: f64 = 1320.0;
 pub const VOLTAGE_LIMIT_V: f64 = 12.0;
 /// Body pitch beyond which the robot has fallen \[rad\].
 const FALLEN_RAD: f64 = std::f64::consts::FRAC_PI_4;
-/// Largest accepted loop delay [ticks].
+/// Largest accepted loop delay \[ticks\].
 pub const MAX_DELAY_TICKS: usize = 100;
 /// Cart excursion beyond which a run counts as unbounded \[m\].
 const RUNAWAY_M: f64 = 5.0;
