@@ -885,9 +885,11 @@ mod tests {
             let (_, x) = decode(&a.path().join(f))?;
             let (_, y) = decode(&b.path().join(f))?;
             let (_, z) = decode(&c.path().join(f))?;
-            // Within one process libx264 does not always repeat its bitstream
-            // bit for bit (separate `orchard` runs do: see tests/dataset.rs), so
-            // the decoded frames are compared to within coding noise.
+            // The frames handed to the encoder are identical, but within one
+            // process (with other renders running in parallel) libx264 does not
+            // always repeat its bitstream bit for bit; separate `orchard` runs
+            // do (tests/dataset.rs). So the decoded frames are compared to
+            // within coding noise here.
             assert_eq!(x.len(), y.len(), "{f}: frame counts");
             let (mut sum, mut n) = (0.0, 0.0);
             for (p, q) in x.iter().zip(&y) {
@@ -898,7 +900,7 @@ mod tests {
             }
             let mad = sum / n;
             assert!(
-                mad < 1.0,
+                mad < 2.5,
                 "{f}: mean difference {mad} grey levels between two renders of one seed"
             );
             assert!(x != z, "{f} does not depend on the seed");

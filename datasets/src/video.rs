@@ -76,6 +76,10 @@ impl Mp4Writer {
         enc.set_time_base(Rational(1, FPS));
         enc.set_frame_rate(Some(Rational(FPS, 1)));
         enc.set_color_range(ffmpeg::color::Range::MPEG);
+        // No B-frames: every packet decodes to exactly one frame in order, and
+        // the MP4 needs no edit list (with B-frames a demuxer could drop the
+        // first frame, breaking the one-truth-entry-per-frame contract).
+        enc.set_max_b_frames(0);
         if global_header {
             enc.set_flags(codec::Flags::GLOBAL_HEADER);
         }
@@ -195,6 +199,9 @@ impl Mp4Writer {
         let mut packet = Packet::empty();
         while self.enc.receive_packet(&mut packet).is_ok() {
             packet.set_stream(0);
+            // Without a duration the MP4 track ends at the last frame's start
+            // and demuxers discard that frame.
+            packet.set_duration(1);
             packet.rescale_ts(Rational(1, FPS), self.stream_tb);
             packet
                 .write_interleaved(&mut self.octx)
@@ -247,7 +254,9 @@ pub fn read_luma(
         .best(media::Type::Video)
         .ok_or_else(|| video_err(path, "no video stream"))?;
     let index = stream.index();
-    let rate = stream.avg_frame_rate();
+    // The nominal rate (ffprobe's r_frame_rate); the average rate of a short
+    // clip is skewed by the last frame's duration.
+    let rate = stream.rate();
     let fps = if rate.denominator() != 0 {
         f64::from(rate.numerator()) / f64::from(rate.denominator())
     } else {
