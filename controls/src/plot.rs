@@ -77,8 +77,46 @@ pub fn plot_regions(path: &Path, regions: &[Region], title: &str) -> Result<(), 
     render(
         path,
         SIZE,
-        |r| draw_regions(r, regions, title),
-        |r| draw_regions(r, regions, title),
+        |r| draw_regions(r, regions, None, title),
+        |r| draw_regions(r, regions, None, title),
+    )
+}
+
+/// Distinct colours of [`plot_labelled_regions`] (cycled).
+const REGION_PALETTE: [(u8, u8, u8); 6] = [
+    (31, 119, 180),
+    (214, 39, 40),
+    (44, 160, 44),
+    (255, 127, 14),
+    (148, 103, 189),
+    (140, 86, 75),
+];
+
+/// [`plot_regions`] with one legend label and a distinct colour per region (e.g.
+/// regions of one hold for several gains, Figs. 4.7 / 4.17).
+///
+/// # Errors
+/// As [`plot_regions`]; [`Error::InvalidArgument`] unless there is one label per region.
+pub fn plot_labelled_regions(
+    path: &Path,
+    regions: &[Region],
+    labels: &[String],
+    title: &str,
+) -> Result<(), Error> {
+    if regions.is_empty() || labels.len() != regions.len() {
+        return Err(Error::InvalidArgument {
+            what: format!(
+                "{} regions need as many labels, got {}",
+                regions.len(),
+                labels.len()
+            ),
+        });
+    }
+    render(
+        path,
+        SIZE,
+        |r| draw_regions(r, regions, Some(labels), title),
+        |r| draw_regions(r, regions, Some(labels), title),
     )
 }
 
@@ -100,6 +138,7 @@ fn cell_edges(v: &[f64]) -> Vec<f64> {
 fn draw_regions<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     regions: &[Region],
+    labels: Option<&[String]>,
     title: &str,
 ) -> DrawResult {
     root.fill(&WHITE).map_err(err)?;
@@ -133,8 +172,14 @@ fn draw_regions<DB: DrawingBackend>(
         .draw()
         .map_err(err)?;
     let alpha = if regions.len() > 1 { 0.35 } else { 0.7 };
-    for r in regions {
-        let color = hold_color(r.hold);
+    for (k, r) in regions.iter().enumerate() {
+        let (color, label) = match labels {
+            Some(l) => {
+                let c = REGION_PALETTE[k % REGION_PALETTE.len()];
+                (RGBColor(c.0, c.1, c.2), l[k].clone())
+            }
+            None => (hold_color(r.hold), hold_label(r.hold)),
+        };
         let xe = cell_edges(&r.period);
         let ye = cell_edges(&r.duty);
         let mut cells = Vec::new();
@@ -159,7 +204,7 @@ fn draw_regions<DB: DrawingBackend>(
         chart
             .draw_series(cells)
             .map_err(err)?
-            .label(hold_label(r.hold))
+            .label(label)
             .legend(move |(x, y)| {
                 Rectangle::new([(x, y - 6), (x + 16, y + 6)], color.mix(alpha).filled())
             });
@@ -392,6 +437,21 @@ fn bounds(series: &[Series]) -> (f64, f64, f64, f64) {
     (b.0, b.1, b.2 - pad, b.3 + pad)
 }
 
+/// A tick label with as many decimals as the axis range needs, and no "-0.0".
+fn tick_label(v: f64, range: f64) -> String {
+    let decimals = if range > 0.0 && range.is_finite() {
+        (1.0 - range.log10().floor()).clamp(0.0, 6.0) as usize
+    } else {
+        1
+    };
+    let text = format!("{v:.decimals$}");
+    if text.parse::<f64>().is_ok_and(|x| x == 0.0) {
+        text.trim_start_matches('-').to_string()
+    } else {
+        text
+    }
+}
+
 fn draw_panels<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
@@ -409,22 +469,33 @@ fn draw_panels<DB: DrawingBackend>(
         builder
             .caption(name, (FONT, 17))
             .margin(8)
+            .margin_right(22)
             .x_label_area_size(if last { 42 } else { 22 })
             .y_label_area_size(64);
         macro_rules! finish {
             ($chart:expr) => {{
                 let mut chart = $chart;
                 let mut mesh = chart.configure_mesh();
+                let y_fmt = |v: &f64| tick_label(*v, y1 - y0);
                 mesh.axis_desc_style((FONT, 15))
-                    .light_line_style(WHITE.mix(0.0));
+                    .light_line_style(WHITE.mix(0.0))
+                    .y_label_formatter(&y_fmt);
                 if last {
                     mesh.x_desc(x_label);
                 }
                 mesh.draw().map_err(err)?;
                 for s in series {
                     let c = RGBColor(s.color.0, s.color.1, s.color.2);
+                    // One path per segment: plotters joins the segments of a thick
+                    // polyline with miters, which at the acute corners of the hold
+                    // waveforms (vertical edge, then a steep ramp back) leave stray
+                    // spikes and broken edges.
                     let drawn = chart
-                        .draw_series(LineSeries::new(s.points.iter().copied(), c.stroke_width(2)))
+                        .draw_series(
+                            s.points
+                                .windows(2)
+                                .map(|w| PathElement::new(vec![w[0], w[1]], c.stroke_width(2))),
+                        )
                         .map_err(err)?;
                     drawn.label(s.label.clone()).legend(move |(x, y)| {
                         PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))

@@ -254,7 +254,7 @@ pub fn plot_shaped(
     let mut panels = Vec::new();
     for &hold in holds {
         let c = hold_color(hold);
-        let pts = shaped_waveform(u, hold, period_s, duty, Amplitude::UnitArea, 16)?;
+        let pts = shaped_waveform(u, hold, period_s, duty, Amplitude::UnitArea, 2)?;
         panels.push((
             format!(
                 "PRBS held by {} (\u{3b4} = {period_s} s, p = {})",

@@ -9,7 +9,7 @@ use clap::{Subcommand, ValueEnum};
 use orchard_controls::hold::{Amplitude, Hold};
 use orchard_controls::nalgebra::DMatrix;
 use orchard_controls::num_complex::Complex64;
-use orchard_controls::plot::plot_regions;
+use orchard_controls::plot::{plot_labelled_regions, plot_regions};
 use orchard_controls::region::{Grid, Region, RegionConfig, feasible_region};
 use orchard_controls::sim::pendulum::{FrictionModel, SipParams};
 use orchard_controls::sim::plots::{TrendCase, plot_duty_trend, plot_run, plot_tune};
@@ -1065,9 +1065,11 @@ fn segway_region(
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     if let Some(path) = plot {
-        plot_regions(
+        let labels: Vec<String> = g_rc.iter().map(|g| format!("G_Rc = {g}")).collect();
+        plot_labelled_regions(
             path,
             &regions,
+            &labels,
             "mini Segway SPSHI feasible regions, cart displacement (Figs. 4.7, 4.17)",
         )?;
     }
