@@ -38,7 +38,8 @@ pub struct RegisterConfig {
     pub max_shift_px: usize,
     /// Width of the coarse tiles, pixels. By default 512.
     pub coarse_tile_px: usize,
-    /// Side of the local-refinement tiles, pixels. By default 64.
+    /// Side of the local-refinement tiles, pixels, for panoramas up to 300 px high
+    /// (scaled with the height above that). By default 64.
     pub tile_px: usize,
     /// Step of the local-refinement grid, pixels. By default 32.
     pub tile_step_px: usize,
@@ -188,6 +189,9 @@ impl Registration {
     }
 }
 
+/// Panorama height the tile settings of [`RegisterConfig`] are meant for (336x256 cameras), pixels;
+/// taller panoramas scale the tiles and tolerances up.
+const REFERENCE_HEIGHT_PX: f64 = 300.0;
 /// Minimum phase-correlation peak of a tile.
 const MIN_TILE_RESPONSE: f64 = 0.03;
 /// Coarse tiles are downsampled by this factor.
@@ -374,7 +378,12 @@ pub fn register(
     // 2. Global model by robust least squares.
     let global = fit_global(&coarse);
     // 3. Local refinement grid.
-    let (tw, step) = (config.tile_px, config.tile_step_px);
+    // Tiles and tolerances are set for 336x256 cameras (panoramas ~300 px
+    // high); a 640x512 camera sees the same canopy with twice the pixels.
+    let res_scale = (h as f64 / REFERENCE_HEIGHT_PX).max(1.0);
+    let tw = ((config.tile_px as f64 * res_scale).round() as usize).min(h);
+    let step = (config.tile_step_px as f64 * res_scale).round() as usize;
+    let max_local_px = config.max_local_px * res_scale;
     let nx = if fixed.width >= tw {
         (fixed.width - tw) / step + 1
     } else {
@@ -410,7 +419,7 @@ pub fn register(
             // s maps the tile corner; the local correction is relative to the global model at the corner.
             let gc = global.map(fx, fy);
             let d = [fx + s[0] - gc[0], fy + s[1] - gc[1]];
-            if d[0].hypot(d[1]) > config.max_local_px {
+            if d[0].hypot(d[1]) > max_local_px {
                 return Ok(None);
             }
             Ok(Some(d))
@@ -467,7 +476,7 @@ pub fn register(
                 config.min_tile_coverage,
             )?
             .map(|(s, _)| s[0].hypot(s[1]))
-            .filter(|r| *r <= config.max_local_px))
+            .filter(|r| *r <= max_local_px))
         })
         .collect::<Result<Vec<_>, _>>()?
         .into_iter()
