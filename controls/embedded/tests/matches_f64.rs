@@ -78,3 +78,83 @@ fn replayed_commands_match_within_tolerance() -> Result<(), Box<dyn std::error::
     }
     Ok(())
 }
+
+/// The Segway step (encoder counts and MPU-6050 readings in, two motor voltages out)
+/// replayed on the f64 Segway simulation's sensor readings; returns the worst
+/// command difference [V] over the whole protocol (inner loop + five G_Rd segments).
+fn check_segway(amplitude: Amplitude) -> Result<f32, Box<dyn std::error::Error>> {
+    use orchard_controls::sim::segway_experiment::{SegwayConfig, simulate as simulate_segway};
+    use orchard_shi_embedded::{SegwayController, SegwayMeasurement};
+    let cfg = SegwayConfig {
+        applied_amplitude: amplitude,
+        record_io: true,
+        trace_decimation: 0,
+        ..SegwayConfig::default()
+    };
+    let run = simulate_segway(&cfg)?;
+    assert!(run.stable);
+    let io = run.io.ok_or("no recording")?;
+    let ts = 1.0 / cfg.inner_rate_hz;
+    let ticks_per_segment = (cfg.segment_s * cfg.inner_rate_hz).round() as usize;
+    let ticks_per_period = (cfg.period_s * cfg.inner_rate_hz).round() as u32;
+    let k: [[f32; 6]; 2] =
+        std::array::from_fn(|r| std::array::from_fn(|c| run.inner_gain[r][c] as f32));
+    let p = &cfg.params;
+    let mut ctl = SegwayController::new(
+        k,
+        cfg.voltage_limit_v as f32,
+        p.r_m as f32,
+        p.h_m as f32,
+        cfg.encoder_counts as f32,
+        cfg.cf_tau_s as f32,
+        cfg.velocity_cutoff_rad_s as f32,
+        ts as f32,
+        cfg.theta0_rad as f32,
+    );
+    let mut worst = 0.0f32;
+    for (i, ((c, imu), u64)) in io.counts.iter().zip(&io.imu).zip(&io.commands).enumerate() {
+        if i % ticks_per_segment == 0 {
+            let seg = i / ticks_per_segment;
+            if seg == 0 {
+                ctl.dual.set_outer(None);
+            } else {
+                let shi = ShiWaveform::new(
+                    HoldKind::Spshi,
+                    ticks_per_period,
+                    cfg.duty as f32,
+                    amplitude == Amplitude::UnitArea,
+                )
+                .ok_or("bad waveform")?;
+                let kd = io.outer_gains[seg - 1];
+                let kd: [[f32; 6]; 2] =
+                    std::array::from_fn(|r| std::array::from_fn(|c| kd[r][c] as f32));
+                ctl.dual.set_outer(Some((kd, shi)));
+            }
+        }
+        let m = SegwayMeasurement {
+            left_counts: i32::try_from(c[0])?,
+            right_counts: i32::try_from(c[1])?,
+            gyro_rad_s: imu[0] as f32,
+            ax_m_s2: imu[1] as f32,
+            az_m_s2: imu[2] as f32,
+        };
+        let u = ctl.step(&m);
+        for (a, b) in u.iter().zip(u64) {
+            worst = worst.max((a - *b as f32).abs());
+        }
+    }
+    Ok(worst)
+}
+
+/// The stated tolerance on the Segway's commands [V].
+const SEGWAY_TOLERANCE_V: f32 = 1e-4;
+
+#[test]
+fn segway_replay_matches_within_tolerance() -> Result<(), Box<dyn std::error::Error>> {
+    for amp in [Amplitude::UnitArea, Amplitude::UnitHeight] {
+        let worst = check_segway(amp)?;
+        eprintln!("Segway {amp:?}: worst command difference {worst:e} V");
+        assert!(worst < SEGWAY_TOLERANCE_V, "{amp:?}: {worst} V");
+    }
+    Ok(())
+}

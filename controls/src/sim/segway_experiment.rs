@@ -173,6 +173,23 @@ pub struct SegwayConfig {
     /// [`crate::sim::sip::SipConfig::applied_amplitude`]). Default [`Amplitude::UnitArea`].
     #[serde(skip)]
     pub applied_amplitude: Amplitude,
+    /// Record the controller's raw sensor readings and commands at every inner tick
+    /// ([`SegwayRun::io`], for replaying an embedded controller). Needs encoder
+    /// quantisation (`encoder_counts > 0`). Default false.
+    pub record_io: bool,
+}
+
+/// The Segway controller's raw inputs and outputs at every inner tick of a run.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SegwayIo {
+    /// Left and right wheel encoder counts.
+    pub counts: Vec<[i64; 2]>,
+    /// IMU readings `[gyro rad/s, ax m/s², az m/s²]`.
+    pub imu: Vec<[f64; 3]>,
+    /// Saturated motor commands `[u_L, u_R]` \[V\] computed from that tick's readings.
+    pub commands: Vec<[f64; 2]>,
+    /// Outer-loop gains (2 × 6 rows) of each outer segment, in protocol order.
+    pub outer_gains: Vec<[[f64; 6]; 2]>,
 }
 
 impl Default for SegwayConfig {
@@ -198,6 +215,7 @@ impl Default for SegwayConfig {
             trace_decimation: 2,
             applied_amplitude: Amplitude::UnitArea,
             loop_delay_ticks: 0,
+            record_io: false,
         }
     }
 }
@@ -216,6 +234,9 @@ pub struct SegwayRun {
     /// Decimated time series.
     #[serde(skip)]
     pub trace: Trace,
+    /// Controller input/output per inner tick when [`SegwayConfig::record_io`] is set.
+    #[serde(skip)]
+    pub io: Option<SegwayIo>,
 }
 
 fn check(cfg: &SegwayConfig) -> Result<(), Error> {
@@ -255,6 +276,9 @@ fn check(cfg: &SegwayConfig) -> Result<(), Error> {
     {
         return bad("filter constant, voltage limit and encoder counts must be positive".into());
     }
+    if cfg.record_io && cfg.encoder_counts == 0.0 {
+        return bad("recording the controller I/O needs encoder quantisation (counts > 0)".into());
+    }
     Ok(())
 }
 
@@ -273,6 +297,8 @@ struct Loop<'a> {
     stable: bool,
     /// Commands in flight when `loop_delay_ticks > 0` (oldest first).
     pending: std::collections::VecDeque<[f64; 2]>,
+    /// Recorded controller I/O ([`SegwayConfig::record_io`]).
+    io: Option<SegwayIo>,
 }
 
 impl<'a> Loop<'a> {
@@ -291,6 +317,7 @@ impl<'a> Loop<'a> {
             tick: 0,
             stable: true,
             pending: std::collections::VecDeque::from(vec![[0.0; 2]; cfg.loop_delay_ticks]),
+            io: cfg.record_io.then(SegwayIo::default),
         }
     }
 
@@ -354,6 +381,13 @@ impl<'a> Loop<'a> {
             let mut command = [0.0; 2];
             for ((u, k), w) in command.iter_mut().zip(&self.k).zip(w) {
                 *u = saturate(-dot6(k, &est) + w, cfg.voltage_limit_v);
+            }
+            if let Some(io) = &mut self.io {
+                // wl, wr are whole multiples of the encoder resolution.
+                io.counts
+                    .push([(wl / enc_res).round() as i64, (wr / enc_res).round() as i64]);
+                io.imu.push([imu.gyro_rad_s, imu.ax_m_s2, imu.az_m_s2]);
+                io.commands.push(command);
             }
             self.pending.push_back(command);
             self.u = self.pending.pop_front().unwrap_or(command);
@@ -436,6 +470,9 @@ pub fn simulate(cfg: &SegwayConfig) -> Result<SegwayRun, Error> {
     let ticks = (cfg.segment_s * cfg.inner_rate_hz).round() as usize;
     let mut lp = Loop::new(cfg, gain_rows(&d.inner.gain));
     let mut trace = Trace::default();
+    if let Some(io) = &mut lp.io {
+        io.outer_gains = outers.iter().map(|(kd, _)| *kd).collect();
+    }
     let mut segments = vec![lp.run(ticks, None, "inner-loop".into(), None, None, &mut trace)];
     for (g, outer) in cfg.g_rd.iter().zip(&outers) {
         if !lp.stable {
@@ -458,6 +495,7 @@ pub fn simulate(cfg: &SegwayConfig) -> Result<SegwayRun, Error> {
         stable: lp.stable,
         segments,
         trace,
+        io: lp.io,
     })
 }
 
