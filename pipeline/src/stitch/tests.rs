@@ -160,15 +160,14 @@ fn procedural_canopy_with_strong_agc_fpn_and_jitter() -> Result<(), Error> {
 
 #[test]
 fn real_photograph_sweep_both_directions() -> Result<(), Error> {
+    // Both image directions with a forward flight: the second one must be mirrored.
+    // (The reverse-flight case is the same rule with the other sign; it is covered
+    // on a rendered `--reverse` flight by `rendered_flight_meets_the_issue_targets`.)
     let scene = Scene::load(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/tests/data/real-photo.jpg"
     ))?;
-    for (speed, direction) in [
-        (1.3, Direction::Forward),
-        (-1.3, Direction::Forward),
-        (1.3, Direction::Reverse),
-    ] {
+    for (speed, direction) in [(1.3, Direction::Forward), (-1.3, Direction::Forward)] {
         let cfg = SweepConfig {
             frames: 850,
             speed_px: speed,
