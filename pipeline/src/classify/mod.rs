@@ -97,11 +97,13 @@ const SMOOTH_FT: f64 = 0.12;
 /// Smoothing radius of the gusher (extra-water) map, feet.
 const SPOT_SMOOTH_FT: f64 = 0.25;
 /// The extra-water search stays this far below the top of the canopy band, feet.
-const SPOT_TOP_MARGIN_FT: f64 = 0.6;
+const SPOT_TOP_MARGIN_FT: f64 = 1.0;
 /// ... and above this height, feet.
-const SPOT_LOWEST_FT: f64 = 0.3;
+const SPOT_LOWEST_FT: f64 = 0.7;
 /// The gusher threshold is at least this many times the row's typical extra-water peak.
 const GUSHER_NOISE_FACTOR: f64 = 1.8;
+/// The canopy band's effect must exceed the anchor fit's noise this many times.
+const MIN_BAND_SNR: f64 = 0.5;
 /// A zone whose baseline effect is below this fraction of the row's typical
 /// effect has too little sprayed canopy to judge.
 const MIN_ZONE_EFFECT: f64 = 0.3;
@@ -240,6 +242,9 @@ fn covered_rows(a: ArrayView2<'_, f32>) -> Vec<usize> {
         .collect()
 }
 
+/// `run - mapped clear`, the anchor fit's noise and the map (slope, intercept).
+type ClearDifference = (Array2<f32>, f64, (f32, f32));
+
 /// Maps `clear` into `run`'s grey units by a robust line fit on the top (sky)
 /// and bottom (ground) rows; returns `run - mapped clear` and the fit's noise.
 fn clear_difference(
@@ -247,10 +252,25 @@ fn clear_difference(
     what: &str,
     run: ArrayView2<'_, f32>,
     clear: ArrayView2<'_, f32>,
-) -> Result<(Array2<f32>, f64, (f32, f32)), Error> {
-    let rows = covered_rows(run);
+) -> Result<ClearDifference, Error> {
+    // Rows that both runs cover over a fair share of the row: the registered
+    // runs need not span the same heights.
+    let rows: Vec<usize> = (0..run.nrows())
+        .filter(|&y| {
+            let (r, c) = (run.row(y), clear.row(y));
+            let both = r
+                .iter()
+                .zip(c.iter())
+                .filter(|(a, b)| a.is_finite() && b.is_finite())
+                .count();
+            both * 5 >= run.ncols()
+        })
+        .collect();
     if rows.len() < 20 {
-        return Err(bad(row, format!("the {what} panorama covers too few rows")));
+        return Err(bad(
+            row,
+            format!("the {what} and clear panoramas share too few rows"),
+        ));
     }
     let n_sky = ((rows.len() as f64 * SKY_ROWS_FRAC).ceil() as usize).max(2);
     let n_ground = ((rows.len() as f64 * GROUND_ROWS_FRAC).ceil() as usize).max(2);
@@ -487,7 +507,8 @@ pub fn classify_row(
         .copied()
         .filter(|v| v.is_finite())
         .fold(f64::MIN, f64::max);
-    if !(peak > 3.0 * effects.noise_baseline.max(1e-9)) || peak <= 0.0 {
+    let band_ok = peak > MIN_BAND_SNR * effects.noise_baseline.max(1e-9) && peak > 0.0;
+    if !band_ok {
         return Err(bad(
             input.id,
             "the baseline shows no spray effect against the clear run (is the polarity or the clear run wrong?)",
@@ -496,8 +517,12 @@ pub fn classify_row(
     // Largest contiguous run of rows above the threshold.
     let thr = CANOPY_BAND_FRAC * peak;
     let (mut best, mut cur) = ((0usize, 0usize), None::<usize>);
-    for y in 0..=h {
-        let on = y < h && profile[y] > thr;
+    for (y, on) in profile
+        .iter()
+        .map(|&v| v > thr)
+        .chain(std::iter::once(false))
+        .enumerate()
+    {
         match (on, cur) {
             (true, None) => cur = Some(y),
             (false, Some(st)) => {
@@ -836,7 +861,7 @@ pub fn classify_row(
 }
 
 /// Largest local shift searched between the runs, pixels.
-const REALIGN_MAX_PX: i64 = 8;
+const REALIGN_MAX_PX: i64 = 14;
 /// High-pass radius of the texture matched by the re-alignment, pixels.
 const REALIGN_HIGHPASS_PX: usize = 4;
 
@@ -858,38 +883,50 @@ fn best_shift(
 ) -> (i64, i64) {
     const STEP: usize = 2;
     let (h, w) = fixed.dim();
-    let mut best = (f64::MIN, (0i64, 0i64));
-    for dy in -REALIGN_MAX_PX..=REALIGN_MAX_PX {
-        for dx in -REALIGN_MAX_PX..=REALIGN_MAX_PX {
-            let (mut sab, mut saa, mut sbb) = (0f64, 0f64, 0f64);
-            for y in (yr.0..yr.1).step_by(STEP) {
-                let my = y as i64 + dy;
-                if my < 0 || my >= h as i64 {
+    let ncc = |dx: i64, dy: i64| -> f64 {
+        let (mut sab, mut saa, mut sbb) = (0f64, 0f64, 0f64);
+        for y in (yr.0..yr.1).step_by(STEP) {
+            let my = y as i64 + dy;
+            if my < 0 || my >= h as i64 {
+                continue;
+            }
+            for x in (xr.0..xr.1).step_by(STEP) {
+                let mx = x as i64 + dx;
+                if mx < 0 || mx >= w as i64 {
                     continue;
                 }
-                for x in (xr.0..xr.1).step_by(STEP) {
-                    let mx = x as i64 + dx;
-                    if mx < 0 || mx >= w as i64 {
-                        continue;
-                    }
-                    let a = f64::from(fixed[(y, x)]);
-                    let b = f64::from(moving[(my as usize, mx as usize)]);
-                    if a.is_finite() && b.is_finite() {
-                        sab += a * b;
-                        saa += a * a;
-                        sbb += b * b;
-                    }
+                let a = f64::from(fixed[(y, x)]);
+                let b = f64::from(moving[(my as usize, mx as usize)]);
+                if a.is_finite() && b.is_finite() {
+                    sab += a * b;
+                    saa += a * a;
+                    sbb += b * b;
                 }
             }
-            let ncc = if saa > 0.0 && sbb > 0.0 {
-                sab / (saa * sbb).sqrt()
-            } else {
-                f64::MIN
-            };
+        }
+        if saa > 0.0 && sbb > 0.0 {
             // Prefer the smaller shift on ties (no texture: no shift).
-            let ncc = ncc - 1e-6 * (dx.abs() + dy.abs()) as f64;
-            if ncc > best.0 {
-                best = (ncc, (dx, dy));
+            sab / (saa * sbb).sqrt() - 1e-6 * (dx.abs() + dy.abs()) as f64
+        } else {
+            f64::MIN
+        }
+    };
+    // Coarse grid every 2 px, then the 3 x 3 neighbourhood of its best.
+    let mut best = (f64::MIN, (0i64, 0i64));
+    for dy in (-REALIGN_MAX_PX..=REALIGN_MAX_PX).step_by(2) {
+        for dx in (-REALIGN_MAX_PX..=REALIGN_MAX_PX).step_by(2) {
+            let v = ncc(dx, dy);
+            if v > best.0 {
+                best = (v, (dx, dy));
+            }
+        }
+    }
+    let (cx, cy) = best.1;
+    for dy in cy - 1..=cy + 1 {
+        for dx in cx - 1..=cx + 1 {
+            let v = ncc(dx, dy);
+            if v > best.0 {
+                best = (v, (dx, dy));
             }
         }
     }

@@ -49,6 +49,7 @@ pub(crate) struct Sim {
     pub emitters: Vec<EmitterSpec>,
 }
 
+#[allow(clippy::too_many_arguments)]
 fn render(
     scene: &Scene,
     run: Run,
