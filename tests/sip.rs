@@ -197,3 +197,21 @@ fn bad_input_is_one_clear_line() {
         assert!(err.trim().lines().count() <= 2, "{args:?}: {err}");
     }
 }
+
+#[test]
+fn sip_simulate_plot_best_writes_fig_3_14() -> Result<(), Box<dyn std::error::Error>> {
+    let dir = tempfile::tempdir()?;
+    let png = dir.path().join("best.png");
+    let v = json(&[
+        "sip",
+        "simulate",
+        "--segment",
+        "5",
+        "--json",
+        "--plot-best",
+        png.to_str().unwrap_or_default(),
+    ]);
+    assert_eq!(v["hold"], "spshi");
+    assert!(std::fs::metadata(&png)?.len() > 10_000);
+    Ok(())
+}

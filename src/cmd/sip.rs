@@ -12,7 +12,9 @@ use orchard_controls::num_complex::Complex64;
 use orchard_controls::plot::{plot_labelled_regions, plot_regions};
 use orchard_controls::region::{Grid, Region, RegionConfig, feasible_region};
 use orchard_controls::sim::pendulum::{FrictionModel, SipParams};
-use orchard_controls::sim::plots::{TrendCase, plot_duty_trend, plot_run, plot_tune};
+use orchard_controls::sim::plots::{
+    ComparisonCase, TrendCase, plot_comparison, plot_duty_trend, plot_run, plot_tune,
+};
 use orchard_controls::sim::segway::{SegwayModel, SegwayParams};
 use orchard_controls::sim::segway_experiment::{
     self as ms, G_RC_SWEEP, G_RD_SWEEP, SegwayConfig, TuneCell,
@@ -131,6 +133,10 @@ enum SipCommand {
         /// Plot the time series (Figs. 3.10-3.13) or, with --all, the trends (Fig. 3.15).
         #[arg(long)]
         plot: Option<PathBuf>,
+        /// Also plot the best SPSHI and FTSHI segments (δ = 0.3 s) against the
+        /// inner loop only (Fig. 3.14).
+        #[arg(long)]
+        plot_best: Option<PathBuf>,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -302,8 +308,12 @@ pub fn run_sip(args: SipArgs) -> anyhow::Result<ExitCode> {
             all,
             csv,
             plot,
+            plot_best,
             json,
         } => {
+            if let Some(path) = &plot_best {
+                sip_plot_best(&opts, path)?;
+            }
             if all {
                 sip_simulate_all(&opts, csv.as_deref(), plot.as_deref(), json)
             } else {
@@ -616,6 +626,50 @@ fn sip_simulate(
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Fig. 3.14: the best SPSHI and FTSHI segments at δ = 0.3 s (lowest |x|avg of each
+/// run) against the inner-loop-only segment.
+fn sip_plot_best(opts: &SipSimOpts, path: &Path) -> anyhow::Result<()> {
+    let configs = [Hold::Spshi, Hold::Ftshi]
+        .iter()
+        .map(|&h| sip_config(opts, h, 0.3))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let runs = sip::simulate_many(&configs)?;
+    let seg_s = configs[0].segment_s;
+    let mut cases = vec![ComparisonCase {
+        label: "inner loop only".into(),
+        trace: &runs[0].trace,
+        t0_s: 0.0,
+        t1_s: seg_s,
+    }];
+    for (cfg, run) in configs.iter().zip(&runs) {
+        let Some((k, best)) = run
+            .segments
+            .iter()
+            .enumerate()
+            .skip(1)
+            .min_by(|a, b| a.1.x_abs_avg_mm.total_cmp(&b.1.x_abs_avg_mm))
+        else {
+            bail!("the {} run has no outer-loop segment", cfg.hold);
+        };
+        cases.push(ComparisonCase {
+            label: format!(
+                "{} \u{3b4} = 0.3 s, p = {}",
+                cfg.hold.name().to_ascii_uppercase(),
+                best.duty.unwrap_or(f64::NAN)
+            ),
+            trace: &run.trace,
+            t0_s: k as f64 * seg_s,
+            t1_s: (k + 1) as f64 * seg_s,
+        });
+    }
+    plot_comparison(
+        path,
+        "SIP: best dual-loop segments vs inner loop only (Fig. 3.14, simulation)",
+        &cases,
+    )?;
+    Ok(())
 }
 
 fn sip_simulate_all(

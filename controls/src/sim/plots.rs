@@ -179,3 +179,62 @@ pub fn plot_tune(path: &Path, title: &str, cells: &[TuneCell]) -> Result<(), Err
     };
     plot_panels(path, title, x_label, &panels, false)
 }
+
+/// One curve of [`plot_comparison`]: a label and a time window `[t0, t1)` of a run's
+/// trace, drawn against the time since `t0`.
+#[derive(Debug, Clone)]
+pub struct ComparisonCase<'a> {
+    /// Legend label, e.g. "SPSHI δ = 0.3 s, p = 0.4".
+    pub label: String,
+    /// The run's trace.
+    pub trace: &'a Trace,
+    /// Window start \[s\].
+    pub t0_s: f64,
+    /// Window end \[s\].
+    pub t1_s: f64,
+}
+
+/// Cart displacement \[mm\] and total control voltage \[V\] of several protocol
+/// segments overlaid on a common time axis (Fig. 3.14: the best dual-loop cases
+/// against the inner loop only).
+///
+/// # Errors
+/// [`Error::Plot`] from the backend or a bad extension; [`Error::InvalidArgument`] for
+/// no cases or an empty window.
+pub fn plot_comparison(
+    path: &Path,
+    title: &str,
+    cases: &[ComparisonCase<'_>],
+) -> Result<(), Error> {
+    if cases.is_empty() {
+        return Err(Error::InvalidArgument {
+            what: "no case to compare".into(),
+        });
+    }
+    let window = |c: &ComparisonCase<'_>, v: &[f64], scale: f64| -> Vec<(f64, f64)> {
+        c.trace
+            .t_s
+            .iter()
+            .zip(v)
+            .filter(|(t, _)| **t >= c.t0_s && **t < c.t1_s)
+            .map(|(t, y)| (t - c.t0_s, y * scale))
+            .collect()
+    };
+    let (mut xs, mut us) = (Vec::new(), Vec::new());
+    for (k, c) in cases.iter().enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        let x = window(c, &c.trace.x_m, 1e3);
+        if x.is_empty() {
+            return Err(Error::InvalidArgument {
+                what: format!("no trace samples in [{}, {}) s", c.t0_s, c.t1_s),
+            });
+        }
+        xs.push(series(&c.label, x, color, false));
+        us.push(series(&c.label, window(c, &c.trace.u_v, 1.0), color, false));
+    }
+    let panels = vec![
+        ("(a) cart displacement [mm]".to_string(), xs),
+        ("(b) control voltage u [V]".to_string(), us),
+    ];
+    plot_panels(path, title, "time in segment [s]", &panels, false)
+}
