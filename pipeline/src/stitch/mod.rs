@@ -37,6 +37,7 @@
 //! homography so that a richer model can replace it without a format change.
 
 mod composite;
+pub mod features;
 pub mod graph;
 
 use std::path::{Path, PathBuf};
@@ -80,6 +81,10 @@ pub struct StitchConfig {
     pub min_frame_px: usize,
     /// Frame size the video must have, when set (e.g. from a manifest). By default `None`.
     pub expect_size: Option<[usize; 2]>,
+    /// Register keyframe links by ORB features and a RANSAC similarity
+    /// ([`features`]), with phase correlation as the fallback and the check.
+    /// By default `true`.
+    pub feature_links: bool,
 }
 
 impl Default for StitchConfig {
@@ -94,6 +99,7 @@ impl Default for StitchConfig {
             candidate_every: 4,
             min_frame_px: 32,
             expect_size: None,
+            feature_links: true,
         }
     }
 }
@@ -176,6 +182,8 @@ pub struct StitchResult {
     pub link_residual_px: [f64; 2],
     /// Links rejected (prediction mismatch, weak peak or graph outliers).
     pub rejected_links: usize,
+    /// How the keyframe links were measured (before the graph's outlier rejection).
+    pub link_sources: LinkSources,
     /// Problems met (lost frames, rejected links, weak motion estimates).
     pub warnings: Vec<String>,
 }
@@ -206,6 +214,7 @@ impl StitchResult {
             "ft_per_px": ft_per_px,
             "mirrored": self.mirrored,
             "keyframes": self.keyframes,
+            "link_sources": self.link_sources,
             "frames": self.frames,
             "warnings": self.warnings,
         })
@@ -251,6 +260,48 @@ const SMALL_FLAT_BLUR_PX: usize = 4;
 const LONG_RUN_WIDTHS: f64 = 8.0;
 /// Sampling step of the grey-level fit on overlaps, pixels.
 const GREY_SAMPLE_STEP: usize = 2;
+
+/// Feature and phase-correlation links agreeing within this are the same, pixels.
+const FEATURE_PHASE_AGREE_PX: f64 = 2.0;
+/// A feature link with this many inliers beats a disagreeing weak phase peak.
+const STRONG_FEATURE_INLIERS: usize = 40;
+/// A phase-correlation peak at least this strong is kept over disagreeing features.
+const STRONG_PHASE_RESPONSE: f64 = 0.15;
+/// Inliers giving a feature link full weight in the graph.
+const FULL_WEIGHT_INLIERS: f64 = 100.0;
+
+/// Which registration gave a keyframe link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LinkSource {
+    /// No usable measurement.
+    None,
+    /// Phase correlation only (no feature fit).
+    Phase,
+    /// Features (agreeing with phase correlation, or without it).
+    Feature,
+    /// Features and phase correlation disagree; the features won.
+    DisagreeFeature,
+    /// Features and phase correlation disagree; phase correlation won.
+    DisagreePhase,
+}
+
+/// How the keyframe links were measured (see [`StitchConfig::feature_links`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct LinkSources {
+    /// Links from features (agreeing with phase correlation or without it).
+    pub feature: usize,
+    /// Links from phase correlation alone (the feature fit failed).
+    pub phase: usize,
+    /// Disagreements decided for the features.
+    pub disagree_feature: usize,
+    /// Disagreements decided for phase correlation.
+    pub disagree_phase: usize,
+}
+
+/// Graph weight of a feature link, from its inlier support.
+fn feature_weight(f: &features::FeatureLink) -> f64 {
+    (f.inliers as f64 / FULL_WEIGHT_INLIERS).clamp(0.05, 1.0)
+}
 
 /// Stitches one row video into a panorama.
 ///
@@ -545,28 +596,86 @@ fn stitch_decoded(
     let pairs: Vec<(usize, usize)> = (0..nk)
         .flat_map(|a| ((a + 1)..(a + 1 + config.link_span).min(nk)).map(move |b| (a, b)))
         .collect();
-    let measured: Vec<Option<graph::Link>> = pairs
+    // Features of the stretched keyframes (only when the feature path is on).
+    let feats: Vec<Option<features::Features>> = if config.feature_links {
+        prepped
+            .par_iter()
+            .map(|p| -> Result<_, Error> {
+                Ok(Some(features::detect(&features::stretch(p, w, h)?)?))
+            })
+            .collect::<Result<_, _>>()?
+    } else {
+        (0..nk).map(|_| None).collect()
+    };
+    let measured: Vec<(Option<graph::Link>, LinkSource)> = pairs
         .par_iter()
-        .map(|&(a, b)| -> Result<Option<graph::Link>, Error> {
-            let (ia, ib) = (key_frames[a], key_frames[b]);
-            let pred = [chain[ib][0] - chain[ia][0], chain[ib][1] - chain[ia][1]];
-            let Some((m, resp)) = measure_link(&prepped[a], &prepped[b], w, h, pred)? else {
-                return Ok(None);
-            };
-            let tol = LINK_TOLERANCE_PX + LINK_TOLERANCE_FRAC * pred[0].hypot(pred[1]);
-            if (m[0] - pred[0]).hypot(m[1] - pred[1]) > tol {
-                return Ok(None);
-            }
-            Ok(Some(graph::Link {
-                from: a,
-                to: b,
-                delta: m,
-                weight: resp.clamp(0.05, 1.0),
-            }))
-        })
+        .map(
+            |&(a, b)| -> Result<(Option<graph::Link>, LinkSource), Error> {
+                let (ia, ib) = (key_frames[a], key_frames[b]);
+                let pred = [chain[ib][0] - chain[ia][0], chain[ib][1] - chain[ia][1]];
+                let tol = LINK_TOLERANCE_PX + LINK_TOLERANCE_FRAC * pred[0].hypot(pred[1]);
+                let phase = measure_link(&prepped[a], &prepped[b], w, h, pred)?
+                    .filter(|(m, _)| (m[0] - pred[0]).hypot(m[1] - pred[1]) <= tol);
+                let feature = match (&feats[a], &feats[b]) {
+                    (Some(fa), Some(fb)) => features::match_pair(fa, fb, w, h, pred, tol)?,
+                    _ => None,
+                };
+                let (delta, weight, source) = match (phase, feature) {
+                    (None, None) => return Ok((None, LinkSource::None)),
+                    (Some((m, resp)), None) => (m, resp.clamp(0.05, 1.0), LinkSource::Phase),
+                    (None, Some(f)) => (f.delta, feature_weight(&f), LinkSource::Feature),
+                    (Some((m, resp)), Some(f)) => {
+                        let gap = (m[0] - f.delta[0]).hypot(m[1] - f.delta[1]);
+                        if gap <= FEATURE_PHASE_AGREE_PX {
+                            (f.delta, feature_weight(&f), LinkSource::Feature)
+                        } else if f.inliers >= STRONG_FEATURE_INLIERS
+                            && resp < STRONG_PHASE_RESPONSE
+                        {
+                            (f.delta, feature_weight(&f), LinkSource::DisagreeFeature)
+                        } else {
+                            (m, resp.clamp(0.05, 1.0), LinkSource::DisagreePhase)
+                        }
+                    }
+                };
+                Ok((
+                    Some(graph::Link {
+                        from: a,
+                        to: b,
+                        delta,
+                        weight,
+                    }),
+                    source,
+                ))
+            },
+        )
         .collect::<Result<_, _>>()?;
-    let mut rejected = measured.iter().filter(|m| m.is_none()).count();
-    let mut links: Vec<graph::Link> = measured.into_iter().flatten().collect();
+    let count = |s: LinkSource| measured.iter().filter(|(_, m)| *m == s).count();
+    let link_sources = LinkSources {
+        feature: count(LinkSource::Feature),
+        phase: count(LinkSource::Phase),
+        disagree_feature: count(LinkSource::DisagreeFeature),
+        disagree_phase: count(LinkSource::DisagreePhase),
+    };
+    if config.feature_links {
+        let disagree = link_sources.disagree_feature + link_sources.disagree_phase;
+        if disagree > 0 {
+            warnings.push(format!(
+                "{disagree} of {} keyframe links: features and phase correlation disagree by more than {FEATURE_PHASE_AGREE_PX} px ({} kept the features, {} the phase correlation)",
+                pairs.len(),
+                link_sources.disagree_feature,
+                link_sources.disagree_phase
+            ));
+        }
+        if link_sources.phase > 0 {
+            warnings.push(format!(
+                "{} of {} keyframe links fell back to phase correlation (too few feature inliers)",
+                link_sources.phase,
+                pairs.len()
+            ));
+        }
+    }
+    let mut rejected = measured.iter().filter(|m| m.0.is_none()).count();
+    let mut links: Vec<graph::Link> = measured.into_iter().filter_map(|m| m.0).collect();
     let chain_links: Vec<graph::Link> = (1..nk)
         .map(|b| {
             let (ia, ib) = (key_frames[b - 1], key_frames[b]);
@@ -791,6 +900,7 @@ fn stitch_decoded(
         composited: comp.len(),
         link_residual_px,
         rejected_links: rejected,
+        link_sources,
         warnings: Vec::new(),
     })
 }
