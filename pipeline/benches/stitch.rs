@@ -27,6 +27,8 @@ use orchard_pipeline::synth::{Scene, SweepConfig, sweep_video};
 use orchard_pipeline::video::{FrameReader, count_frames};
 
 type BoxResult<T> = Result<T, Box<dyn std::error::Error>>;
+/// OpenCV Stitcher outcome: seconds, status, and (keyframe, panorama x) of each placed frame.
+type ScansOutcome = (f64, String, Vec<(usize, f64)>);
 
 /// Frames of the built-in sweep (a 300 ft row at 1.5 ft/s and 30 fps).
 const SWEEP_FRAMES: usize = 6000;
@@ -124,7 +126,7 @@ fn opencv_scans(
     w: usize,
     h: usize,
     clahe: bool,
-) -> BoxResult<(f64, String, Vec<(usize, f64)>)> {
+) -> BoxResult<ScansOutcome> {
     let mut eq = imgproc::create_clahe(2.0, opencv::core::Size::new(8, 8))?;
     // Decode the keyframes as BGR (the Stitcher wants 3 channels).
     let mut images: Vector<Mat> = Vector::new();

@@ -16,7 +16,13 @@
 //!    `keyframe_step_frac` of the frame width of chained motion. Each keyframe is
 //!    linked to the next `link_span` keyframes (adjacent and non-adjacent
 //!    links) by full-resolution phase correlation on the predicted overlap;
-//!    links that disagree with the prediction are rejected.
+//!    links that disagree with the prediction are rejected. With
+//!    [`StitchConfig::feature_links`] each link is also measured by ORB
+//!    features on the contrast-stretched keyframes and a RANSAC similarity
+//!    ([`features`]); the feature link is used when it agrees with phase
+//!    correlation (or phase correlation failed), phase correlation is the
+//!    fallback, and a disagreement is decided by inlier support against the
+//!    correlation peak ([`StitchResult::link_sources`] counts each case).
 //! 4. **Global refinement**: least squares over the keyframe graph
 //!    ([`graph`]), one robust re-solve without links whose residual is large.
 //! 5. **Every frame** gets its transform: the chained motion between two
@@ -83,7 +89,8 @@ pub struct StitchConfig {
     pub expect_size: Option<[usize; 2]>,
     /// Register keyframe links by ORB features and a RANSAC similarity
     /// ([`features`]), with phase correlation as the fallback and the check.
-    /// By default `true`.
+    /// By default `false`: on the rendered 300 ft row it was slower (4.9x
+    /// instead of 2.3x decode-only) and drifted slightly more (pipeline/README.md).
     pub feature_links: bool,
 }
 
@@ -99,7 +106,7 @@ impl Default for StitchConfig {
             candidate_every: 4,
             min_frame_px: 32,
             expect_size: None,
-            feature_links: true,
+            feature_links: false,
         }
     }
 }

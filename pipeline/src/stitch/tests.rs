@@ -247,8 +247,11 @@ fn rendered_flight_meets_the_issue_targets() -> Result<(), Error> {
     })?;
     let row = &manifest.rows[0];
     let truth_row = &truth.rows[0];
+    // ORCHARD_FEATURE_LINKS=1 measures the opt-in feature links for comparison.
+    let feature_links = std::env::var("ORCHARD_FEATURE_LINKS").is_ok_and(|v| v == "1");
     let config = StitchConfig {
         direction: row.direction,
+        feature_links,
         ..StitchConfig::default()
     };
     let mut panoramas = Vec::new();
@@ -282,13 +285,15 @@ fn rendered_flight_meets_the_issue_targets() -> Result<(), Error> {
             1.0 / crate::geometry::ft_per_px(row.standoff_ft, manifest.camera.hfov_deg, res.width)?;
         let max_ft = max_px / px_per_ft;
         eprintln!(
-            "{name}: {} frames ({} decoded of {} true) in {secs:.2} s, {} keyframes, max along-row error {max_ft:.3} ft, scale {:.4} of standoff's, mirrored {}, warnings {:?}",
+            "{name}: {} frames ({} decoded of {} true) in {secs:.2} s, {} keyframes, max along-row error {max_ft:.3} ft, scale {:.4} of standoff's, mirrored {}, links {:?}, link residual {:?} px, warnings {:?}",
             res.frames.len(),
             n,
             ft.len(),
             res.keyframes,
             px_per_ft / expected,
             res.mirrored,
+            res.link_sources,
+            res.link_residual_px,
             res.warnings
         );
         assert_eq!(res.frames.len(), ft.len(), "{name}: every frame placed");
