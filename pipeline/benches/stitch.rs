@@ -195,6 +195,12 @@ fn main() -> BoxResult<()> {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(DEFAULT_CV_MAX_KEYFRAMES);
+    // ORCHARD_BENCH_FEATURES=1 measures the opt-in feature links.
+    let config = StitchConfig {
+        feature_links: std::env::var("ORCHARD_BENCH_FEATURES").is_ok_and(|v| v == "1"),
+        ..StitchConfig::default()
+    };
+    println!("feature links: {}", config.feature_links);
     println!("video: {}", video.display());
     println!("rayon threads: {}", rayon::current_num_threads());
 
@@ -214,7 +220,7 @@ fn main() -> BoxResult<()> {
     let mut result = None;
     for _ in 0..REPEATS {
         let t0 = Instant::now();
-        let r = stitch_video(&video, &StitchConfig::default(), &no_progress)?;
+        let r = stitch_video(&video, &config, &no_progress)?;
         stitch_s = stitch_s.min(t0.elapsed().as_secs_f64());
         result = Some(r);
     }

@@ -23,7 +23,7 @@ const CLAHE_CLIP: f64 = 2.0;
 /// CLAHE tiles per side.
 const CLAHE_TILES: i32 = 8;
 /// ORB keypoints per keyframe.
-const ORB_FEATURES: i32 = 1500;
+const ORB_FEATURES: i32 = 500;
 /// ORB pyramid: few levels, since the standoff is constant (no scale change to
 /// cover) and keypoints of coarse levels are placed less precisely.
 const ORB_LEVELS: i32 = 1;
