@@ -310,6 +310,32 @@ fn feature_weight(f: &features::FeatureLink) -> f64 {
     (f.inliers as f64 / FULL_WEIGHT_INLIERS).clamp(0.05, 1.0)
 }
 
+/// Decides a keyframe link from its phase-correlation measurement
+/// `(delta, peak)` and its feature fit: `(delta, graph weight, source)`.
+/// Features are used when they agree with phase correlation or it failed;
+/// phase correlation is the fallback; a disagreement goes to the features only
+/// with strong inlier support against a weak correlation peak.
+fn choose_link(
+    phase: Option<([f64; 2], f64)>,
+    feature: Option<features::FeatureLink>,
+) -> Option<([f64; 2], f64, LinkSource)> {
+    Some(match (phase, feature) {
+        (None, None) => return None,
+        (Some((m, resp)), None) => (m, resp.clamp(0.05, 1.0), LinkSource::Phase),
+        (None, Some(f)) => (f.delta, feature_weight(&f), LinkSource::Feature),
+        (Some((m, resp)), Some(f)) => {
+            let gap = (m[0] - f.delta[0]).hypot(m[1] - f.delta[1]);
+            if gap <= FEATURE_PHASE_AGREE_PX {
+                (f.delta, feature_weight(&f), LinkSource::Feature)
+            } else if f.inliers >= STRONG_FEATURE_INLIERS && resp < STRONG_PHASE_RESPONSE {
+                (f.delta, feature_weight(&f), LinkSource::DisagreeFeature)
+            } else {
+                (m, resp.clamp(0.05, 1.0), LinkSource::DisagreePhase)
+            }
+        }
+    })
+}
+
 /// Stitches one row video into a panorama.
 ///
 /// # Arguments
@@ -627,22 +653,8 @@ fn stitch_decoded(
                     (Some(fa), Some(fb)) => features::match_pair(fa, fb, w, h, pred, tol)?,
                     _ => None,
                 };
-                let (delta, weight, source) = match (phase, feature) {
-                    (None, None) => return Ok((None, LinkSource::None)),
-                    (Some((m, resp)), None) => (m, resp.clamp(0.05, 1.0), LinkSource::Phase),
-                    (None, Some(f)) => (f.delta, feature_weight(&f), LinkSource::Feature),
-                    (Some((m, resp)), Some(f)) => {
-                        let gap = (m[0] - f.delta[0]).hypot(m[1] - f.delta[1]);
-                        if gap <= FEATURE_PHASE_AGREE_PX {
-                            (f.delta, feature_weight(&f), LinkSource::Feature)
-                        } else if f.inliers >= STRONG_FEATURE_INLIERS
-                            && resp < STRONG_PHASE_RESPONSE
-                        {
-                            (f.delta, feature_weight(&f), LinkSource::DisagreeFeature)
-                        } else {
-                            (m, resp.clamp(0.05, 1.0), LinkSource::DisagreePhase)
-                        }
-                    }
+                let Some((delta, weight, source)) = choose_link(phase, feature) else {
+                    return Ok((None, LinkSource::None));
                 };
                 Ok((
                     Some(graph::Link {

@@ -99,11 +99,21 @@ fn run(
     cfg: &SweepConfig,
     direction: Direction,
 ) -> Result<(StitchResult, Scored), Error> {
+    run_with(scene, cfg, direction, false)
+}
+
+fn run_with(
+    scene: &Scene,
+    cfg: &SweepConfig,
+    direction: Direction,
+    feature_links: bool,
+) -> Result<(StitchResult, Scored), Error> {
     let dir = tempfile::tempdir()?;
     let path = dir.path().join("sweep.mp4");
     let truth = sweep_video(scene, cfg, &path, 30.0)?;
     let config = StitchConfig {
         direction,
+        feature_links,
         ..StitchConfig::default()
     };
     let res = stitch_video(&path, &config, &no_progress)?;
@@ -334,5 +344,82 @@ fn rendered_flight_meets_the_issue_targets() -> Result<(), Error> {
             );
         }
     }
+    Ok(())
+}
+
+#[test]
+fn feature_and_phase_links_fall_back_and_check_each_other() {
+    let feature = |delta: [f64; 2], inliers: usize| features::FeatureLink {
+        delta,
+        rotation_rad: 0.0,
+        scale: 1.0,
+        inliers,
+        candidates: inliers,
+    };
+    let phase = Some(([60.0, 1.0], 0.3));
+    // Agreement within the tolerance: the feature link, weighted by its inliers.
+    let (d, wgt, src) = choose_link(phase, Some(feature([60.8, 0.5], 50))).unwrap();
+    assert_eq!((d, src), ([60.8, 0.5], LinkSource::Feature));
+    assert!((wgt - 50.0 / FULL_WEIGHT_INLIERS).abs() < 1e-12);
+    // No feature fit: phase correlation is the fallback.
+    assert_eq!(
+        choose_link(phase, None).map(|c| (c.0, c.2)),
+        Some(([60.0, 1.0], LinkSource::Phase))
+    );
+    // No phase peak: the features alone.
+    assert_eq!(
+        choose_link(None, Some(feature([59.0, 0.0], 20))).map(|c| c.2),
+        Some(LinkSource::Feature)
+    );
+    // Disagreement against a strong peak: phase correlation wins, even with many inliers.
+    assert_eq!(
+        choose_link(phase, Some(feature([66.0, 0.0], 200))).map(|c| (c.0, c.2)),
+        Some(([60.0, 1.0], LinkSource::DisagreePhase))
+    );
+    // Disagreement against a weak peak: well-supported features win, weak ones do not.
+    let weak = Some(([60.0, 1.0], 0.05));
+    assert_eq!(
+        choose_link(weak, Some(feature([66.0, 0.0], 200))).map(|c| (c.0, c.2)),
+        Some(([66.0, 0.0], LinkSource::DisagreeFeature))
+    );
+    assert_eq!(
+        choose_link(weak, Some(feature([66.0, 0.0], 15))).map(|c| c.2),
+        Some(LinkSource::DisagreePhase)
+    );
+    assert_eq!(choose_link(None, None), None);
+}
+
+#[test]
+fn feature_links_stitch_a_procedural_canopy_within_the_bounds() -> Result<(), Error> {
+    let scene = Scene::canopy(1000, 300, 5);
+    let cfg = SweepConfig {
+        frames: 400,
+        speed_px: 1.45,
+        agc_gain: 0.3,
+        agc_offset: 20.0,
+        fpn_sd: 4.0,
+        noise_sd: 2.0,
+        jitter_y_px: 4.0,
+        jitter_x_px: 1.5,
+        seed: 13,
+        ..SweepConfig::default()
+    };
+    let (res, s) = run_with(&scene, &cfg, Direction::Forward, true)?;
+    eprintln!(
+        "feature sweep: scale {:.4}, max {:.2} px, links {:?}",
+        s.scale, s.max_err_px, res.link_sources
+    );
+    assert_eq!(res.frames.len(), cfg.frames);
+    assert!(
+        res.link_sources.feature > 0,
+        "features used: {:?}",
+        res.link_sources
+    );
+    assert!((s.scale - 1.0).abs() < MAX_SCALE_ERR, "scale {}", s.scale);
+    assert!(
+        s.max_err_px * FT_PER_PX_336 < MAX_ALONG_ROW_ERR_FT,
+        "max {} px",
+        s.max_err_px
+    );
     Ok(())
 }
