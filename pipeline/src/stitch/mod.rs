@@ -191,6 +191,10 @@ pub struct StitchResult {
     pub rejected_links: usize,
     /// How the keyframe links were measured (before the graph's outlier rejection).
     pub link_sources: LinkSources,
+    /// In-plane rotation of each feature fit: `(frame a, frame b, degrees of b
+    /// relative to a)`; empty without [`StitchConfig::feature_links`]. Measured
+    /// only: the frame transforms stay translations.
+    pub link_rotations_deg: Vec<(usize, usize, f64)>,
     /// Problems met (lost frames, rejected links, weak motion estimates).
     pub warnings: Vec<String>,
 }
@@ -304,6 +308,9 @@ pub struct LinkSources {
     /// Disagreements decided for phase correlation.
     pub disagree_phase: usize,
 }
+
+/// A keyframe link as measured: the link, its source, the feature rotation (degrees).
+type MeasuredLink = (Option<graph::Link>, LinkSource, Option<f64>);
 
 /// Graph weight of a feature link, from its inlier support.
 fn feature_weight(f: &features::FeatureLink) -> f64 {
@@ -640,35 +647,40 @@ fn stitch_decoded(
     } else {
         (0..nk).map(|_| None).collect()
     };
-    let measured: Vec<(Option<graph::Link>, LinkSource)> = pairs
+    let measured: Vec<MeasuredLink> = pairs
         .par_iter()
-        .map(
-            |&(a, b)| -> Result<(Option<graph::Link>, LinkSource), Error> {
-                let (ia, ib) = (key_frames[a], key_frames[b]);
-                let pred = [chain[ib][0] - chain[ia][0], chain[ib][1] - chain[ia][1]];
-                let tol = LINK_TOLERANCE_PX + LINK_TOLERANCE_FRAC * pred[0].hypot(pred[1]);
-                let phase = measure_link(&prepped[a], &prepped[b], w, h, pred)?
-                    .filter(|(m, _)| (m[0] - pred[0]).hypot(m[1] - pred[1]) <= tol);
-                let feature = match (&feats[a], &feats[b]) {
-                    (Some(fa), Some(fb)) => features::match_pair(fa, fb, w, h, pred, tol)?,
-                    _ => None,
-                };
-                let Some((delta, weight, source)) = choose_link(phase, feature) else {
-                    return Ok((None, LinkSource::None));
-                };
-                Ok((
-                    Some(graph::Link {
-                        from: a,
-                        to: b,
-                        delta,
-                        weight,
-                    }),
-                    source,
-                ))
-            },
-        )
+        .map(|&(a, b)| -> Result<MeasuredLink, Error> {
+            let (ia, ib) = (key_frames[a], key_frames[b]);
+            let pred = [chain[ib][0] - chain[ia][0], chain[ib][1] - chain[ia][1]];
+            let tol = LINK_TOLERANCE_PX + LINK_TOLERANCE_FRAC * pred[0].hypot(pred[1]);
+            let phase = measure_link(&prepped[a], &prepped[b], w, h, pred)?
+                .filter(|(m, _)| (m[0] - pred[0]).hypot(m[1] - pred[1]) <= tol);
+            let feature = match (&feats[a], &feats[b]) {
+                (Some(fa), Some(fb)) => features::match_pair(fa, fb, w, h, pred, tol)?,
+                _ => None,
+            };
+            let rotation = feature.map(|f| f.rotation_rad.to_degrees());
+            let Some((delta, weight, source)) = choose_link(phase, feature) else {
+                return Ok((None, LinkSource::None, None));
+            };
+            Ok((
+                Some(graph::Link {
+                    from: a,
+                    to: b,
+                    delta,
+                    weight,
+                }),
+                source,
+                rotation,
+            ))
+        })
         .collect::<Result<_, _>>()?;
-    let count = |s: LinkSource| measured.iter().filter(|(_, m)| *m == s).count();
+    let link_rotations_deg: Vec<(usize, usize, f64)> = pairs
+        .iter()
+        .zip(&measured)
+        .filter_map(|(&(a, b), m)| m.2.map(|r| (key_frames[a], key_frames[b], r)))
+        .collect();
+    let count = |s: LinkSource| measured.iter().filter(|m| m.1 == s).count();
     let link_sources = LinkSources {
         feature: count(LinkSource::Feature),
         phase: count(LinkSource::Phase),
@@ -920,6 +932,7 @@ fn stitch_decoded(
         link_residual_px,
         rejected_links: rejected,
         link_sources,
+        link_rotations_deg,
         warnings: Vec::new(),
     })
 }

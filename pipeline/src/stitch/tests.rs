@@ -306,6 +306,31 @@ fn rendered_flight_meets_the_issue_targets() -> Result<(), Error> {
             res.link_residual_px,
             res.warnings
         );
+        if !res.link_rotations_deg.is_empty() {
+            // Feature rotations against the renderer's roll difference (either sign convention).
+            let roll: Vec<f64> = run.frames.iter().map(|f| f.roll_deg).collect();
+            let rms = |sign: f64| {
+                let e: f64 = res
+                    .link_rotations_deg
+                    .iter()
+                    .map(|&(a, b, r)| (r - sign * (roll[b] - roll[a])).powi(2))
+                    .sum();
+                (e / res.link_rotations_deg.len() as f64).sqrt()
+            };
+            let spread = (res
+                .link_rotations_deg
+                .iter()
+                .map(|&(a, b, _)| (roll[b] - roll[a]).powi(2))
+                .sum::<f64>()
+                / res.link_rotations_deg.len() as f64)
+                .sqrt();
+            eprintln!(
+                "{name}: {} feature rotations vs truth roll difference: rms error {:.3} deg (sign +), {:.3} deg (sign -); rms roll difference {spread:.3} deg",
+                res.link_rotations_deg.len(),
+                rms(1.0),
+                rms(-1.0)
+            );
+        }
         assert_eq!(res.frames.len(), ft.len(), "{name}: every frame placed");
         assert!(
             max_ft < MAX_ALONG_ROW_ERR_FT,
