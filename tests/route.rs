@@ -372,6 +372,14 @@ fn alarms_feed_a_targeted_plan() {
     let manifests: String = (1..=s["sorties"].as_array().map_or(0, Vec::len))
         .map(|n| read(&dir.path().join(format!("t/sortie-{n}.manifest.toml"))))
         .collect();
+    // The drafts are manifests the thermal pipeline accepts as they are.
+    #[cfg(feature = "vision")]
+    for n in 1..=s["sorties"].as_array().map_or(0, Vec::len) {
+        let path = dir.path().join(format!("t/sortie-{n}.manifest.toml"));
+        let m = orchard_datasets::formats::Manifest::load(&path)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert!(m.rows.iter().all(|r| !r.emitter_positions().is_empty()));
+    }
     // Each faulty emitter of the truth is one of its section's listed emitters.
     let truth = read(&dir.path().join("sim/truth.csv"));
     for l in truth.lines().skip(1) {
