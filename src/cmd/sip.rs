@@ -110,7 +110,7 @@ enum SipCommand {
         /// Outer hold of the printed K_d.
         #[arg(long, value_enum, default_value = "spshi")]
         hold: OuterHold,
-        /// Outer period delta [s].
+        /// Outer period delta (s).
         #[arg(long, default_value_t = 0.3, allow_hyphen_values = true)]
         period: f64,
         /// Outer duty cycle p.
@@ -149,7 +149,7 @@ enum SipCommand {
         /// Duty grid LO:HI:N.
         #[arg(long, default_value = "0.01:1:100")]
         duty: String,
-        /// Period grid LO:HI:N [s].
+        /// Period grid LO:HI:N (s).
         #[arg(long, default_value = "0.01:1:100")]
         period: String,
         /// Draw the overlaid regions (both outputs) (.png or .svg).
@@ -166,7 +166,7 @@ struct SipSimOpts {
     /// Outer hold.
     #[arg(long, value_enum)]
     hold: Option<OuterHold>,
-    /// Outer period delta [s] (a multiple of the 2 ms inner tick).
+    /// Outer period delta (s) (a multiple of the 2 ms inner tick).
     #[arg(long, allow_hyphen_values = true)]
     period: Option<f64>,
     /// Coulomb friction coefficient mu (thesis: 1.45, which the motor cannot overcome).
@@ -178,7 +178,7 @@ struct SipSimOpts {
     /// Height convention of the applied SHI waveform.
     #[arg(long, value_enum, default_value = "unit-area")]
     amplitude: AmplitudeArg,
-    /// Length of each protocol segment [s].
+    /// Length of each protocol segment (s).
     #[arg(long, default_value_t = 50.0, allow_hyphen_values = true)]
     segment: f64,
     /// Duty cycles of the dual-loop segments.
@@ -196,7 +196,7 @@ enum SegwayCommand {
         /// Outer weight gain G_Rd.
         #[arg(long, default_value_t = 0.3, allow_hyphen_values = true)]
         gain_rd: f64,
-        /// Outer period delta [s].
+        /// Outer period delta (s).
         #[arg(long, default_value_t = 0.2, allow_hyphen_values = true)]
         period: f64,
         /// Outer duty cycle p.
@@ -260,7 +260,7 @@ enum SegwayCommand {
         /// Duty grid LO:HI:N.
         #[arg(long, default_value = "0.01:1:100")]
         duty: String,
-        /// Period grid LO:HI:N [s].
+        /// Period grid LO:HI:N (s).
         #[arg(long, default_value = "0.01:1:100")]
         period: String,
         /// Draw the regions (.png or .svg).
@@ -274,10 +274,10 @@ enum SegwayCommand {
 
 #[derive(clap::Args)]
 struct SegwaySimOpts {
-    /// Length of each segment (or sweep cell) [s].
+    /// Length of each segment (or sweep cell) (s).
     #[arg(long, default_value_t = 30.0, allow_hyphen_values = true)]
     segment: f64,
-    /// Coulomb friction torque per wheel [N m].
+    /// Coulomb friction torque per wheel (N m).
     #[arg(long, default_value_t = SegwayParams::default().coulomb_nm, allow_hyphen_values = true)]
     coulomb: f64,
     /// Height convention of the applied SHI waveform.
