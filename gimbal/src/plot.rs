@@ -111,17 +111,14 @@ where
 {
     root.fill(&WHITE)?;
     let panels = root.split_evenly((3, 1));
-    let col = |v: &[[f64; 3]], i: usize| v.iter().map(|s| s[i]).collect::<Vec<f64>>();
+    // One Vec per axis (AXIS_NAMES order) of a recorded per-sample [f64; 3] series.
+    let axes = |v: &[[f64; 3]]| [0, 1, 2].map(|i| v.iter().map(|s| s[i]).collect::<Vec<f64>>());
     series_panel(
         &panels[0],
         "Camera pointing error under the flight profile",
         "error (deg)",
         &rec.t,
-        &[
-            col(&rec.error_deg, 0),
-            col(&rec.error_deg, 1),
-            col(&rec.error_deg, 2),
-        ],
+        &axes(&rec.error_deg),
         &AXIS_NAMES,
     )?;
     series_panel(
@@ -129,11 +126,7 @@ where
         "Drone (base) attitude",
         "angle (deg)",
         &rec.t,
-        &[
-            col(&rec.base_deg, 0),
-            col(&rec.base_deg, 1),
-            col(&rec.base_deg, 2),
-        ],
+        &axes(&rec.base_deg),
         &AXIS_NAMES,
     )?;
     series_panel(
@@ -141,11 +134,7 @@ where
         "Motor torque commands",
         "torque (N m)",
         &rec.t,
-        &[
-            col(&rec.torque_nm, 0),
-            col(&rec.torque_nm, 1),
-            col(&rec.torque_nm, 2),
-        ],
+        &axes(&rec.torque_nm),
         &AXIS_NAMES,
     )?;
     Ok(())
