@@ -250,6 +250,12 @@ impl StitchResult {
 const MIN_CHAIN_RESPONSE: f64 = 0.03;
 /// Largest plausible motion between consecutive frames, fraction of the width.
 const MAX_STEP_FRAC: f64 = 0.2;
+/// Spacing of the anchor frames of the chained motion, fraction of the width.
+const ANCHOR_STEP_FRAC: f64 = 0.08;
+/// Longest run of frames measured against one anchor (a hovering drone).
+const ANCHOR_MAX_GAP: usize = 90;
+/// Largest plausible motion between a frame and its anchor, fraction of the width.
+const MAX_ANCHORED_STEP_FRAC: f64 = 0.3;
 /// Half window of the median that replaces a rejected motion estimate, frames.
 const MOTION_MEDIAN_HALF: usize = 7;
 /// Minimum phase-correlation peak for a keyframe link.
@@ -491,6 +497,14 @@ fn median(v: &mut [f64]) -> f64 {
 
 /// Motion between consecutive small frames, in full-resolution pixels of
 /// content displacement (`d[i]`: content moves by `d[i]` from frame i-1 to i; `d[0] = 0`).
+///
+/// Consecutive frames of a slow flight move by a third of a small-frame pixel,
+/// where phase correlation's sub-pixel estimate is biased toward zero; chained
+/// over a row that bias shrank the travel by up to 25 % on rendered flights.
+/// So consecutive estimates only give a rough chain that picks *anchor* frames
+/// about `ANCHOR_STEP_FRAC` of the width apart, and every frame is measured
+/// against the anchor before it (each anchor against the previous anchor):
+/// the estimate errors no longer add up frame by frame.
 fn chained_motion(d: &Decoded, warnings: &mut Vec<String>) -> Result<Vec<[f64; 2]>, Error> {
     let n = d.small.len();
     let prep = |i: usize| -> Vec<f32> {
@@ -500,27 +514,23 @@ fn chained_motion(d: &Decoded, warnings: &mut Vec<String>) -> Result<Vec<[f64; 2
         }
         s
     };
+    let prepped: Vec<Vec<f32>> = (0..n).into_par_iter().map(prep).collect();
+    let measure = |a: usize, b: usize, max_step: f64| -> Result<Option<[f64; 2]>, Error> {
+        let s = phase_shift(&prepped[a], &prepped[b], d.sw, d.sh)?;
+        let max_step = max_step * d.sw as f64;
+        if s.response < MIN_CHAIN_RESPONSE || s.dx.abs() > max_step || s.dy.abs() > max_step {
+            return Ok(None);
+        }
+        Ok(Some([s.dx * d.factor as f64, s.dy * d.factor as f64]))
+    };
+    // 1. Rough consecutive motion (weak estimates replaced by the local median).
     let est: Vec<Option<[f64; 2]>> = (1..n)
         .into_par_iter()
-        .map(|i| -> Result<Option<[f64; 2]>, Error> {
-            let s = phase_shift(&prep(i - 1), &prep(i), d.sw, d.sh)?;
-            let max_step = MAX_STEP_FRAC * d.sw as f64;
-            if s.response < MIN_CHAIN_RESPONSE || s.dx.abs() > max_step || s.dy.abs() > max_step {
-                return Ok(None);
-            }
-            Ok(Some([s.dx * d.factor as f64, s.dy * d.factor as f64]))
-        })
+        .map(|i| measure(i - 1, i, MAX_STEP_FRAC))
         .collect::<Result<_, _>>()?;
-    let bad = est.iter().filter(|e| e.is_none()).count();
-    if bad > 0 {
-        warnings.push(format!(
-            "{bad} of {} frame-to-frame motion estimates were weak and replaced by the local median motion",
-            n.saturating_sub(1)
-        ));
-    }
-    let mut out = vec![[0.0; 2]; n];
+    let mut rough = vec![[0.0; 2]; n];
     for i in 1..n {
-        out[i] = match est[i - 1] {
+        rough[i] = match est[i - 1] {
             Some(m) => m,
             None => {
                 let lo = (i - 1).saturating_sub(MOTION_MEDIAN_HALF);
@@ -531,6 +541,52 @@ fn chained_motion(d: &Decoded, warnings: &mut Vec<String>) -> Result<Vec<[f64; 2
                 [median(&mut xs), median(&mut ys)]
             }
         };
+    }
+    // 2. Anchors along the rough chain.
+    let step_px = ANCHOR_STEP_FRAC * d.w as f64;
+    let mut anchor_of = vec![0usize; n]; // the anchor frame i is measured against
+    let mut anchors = vec![0usize];
+    let mut travel = [0.0f64; 2];
+    for i in 1..n {
+        let a = *anchors.last().unwrap_or(&0);
+        anchor_of[i] = a;
+        travel[0] += rough[i][0];
+        travel[1] += rough[i][1];
+        if travel[0].hypot(travel[1]) >= step_px || i - a >= ANCHOR_MAX_GAP {
+            anchors.push(i);
+            travel = [0.0; 2];
+        }
+    }
+    // 3. Every frame against its anchor.
+    let anchored: Vec<Option<[f64; 2]>> = (1..n)
+        .into_par_iter()
+        .map(|i| measure(anchor_of[i], i, MAX_ANCHORED_STEP_FRAC))
+        .collect::<Result<_, _>>()?;
+    // 4. Content positions: anchors chain on each other; frames hang off their anchor.
+    let mut content = vec![[0.0f64; 2]; n];
+    let mut bad = 0usize;
+    for i in 1..n {
+        let a = anchor_of[i];
+        content[i] = match anchored[i - 1] {
+            Some(m) => [content[a][0] + m[0], content[a][1] + m[1]],
+            None => {
+                bad += 1;
+                [content[i - 1][0] + rough[i][0], content[i - 1][1] + rough[i][1]]
+            }
+        };
+    }
+    if bad > 0 {
+        warnings.push(format!(
+            "{bad} of {} frame motion estimates were weak and replaced by the frame-to-frame motion",
+            n.saturating_sub(1)
+        ));
+    }
+    let mut out = vec![[0.0; 2]; n];
+    for i in 1..n {
+        out[i] = [
+            content[i][0] - content[i - 1][0],
+            content[i][1] - content[i - 1][1],
+        ];
     }
     Ok(out)
 }
