@@ -6,12 +6,121 @@ use rayon::prelude::*;
 use crate::panorama::Panorama;
 use crate::preprocess::{GreyMap, unclipped};
 
+/// Where a frame sits in the (unmirrored) panorama: rotated by `theta` about
+/// its centre `c0`, the centre placed at `centre`:
+/// `P = centre + R(theta) (p - c0)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FramePose {
+    /// Panorama position of the frame's centre, pixels.
+    pub centre: [f64; 2],
+    /// The frame's own centre, frame pixels.
+    pub c0: [f64; 2],
+    /// `cos(theta)`.
+    pub cos: f64,
+    /// `sin(theta)`.
+    pub sin: f64,
+}
+
+/// An affine map `[a, b, tx, c, d, ty]`: `(x, y) -> (a x + b y + tx, c x + d y + ty)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Affine(pub [f64; 6]);
+
+impl Affine {
+    /// Applies the map.
+    #[inline]
+    pub fn apply(&self, x: f64, y: f64) -> [f64; 2] {
+        let m = &self.0;
+        [m[0] * x + m[1] * y + m[2], m[3] * x + m[4] * y + m[5]]
+    }
+}
+
+impl FramePose {
+    /// A pose from the frame's unrotated top-left corner `top_left` (the
+    /// translation model's position), its rotation and centre.
+    pub fn new(top_left: [f64; 2], theta: f64, c0: [f64; 2]) -> Self {
+        Self {
+            centre: [top_left[0] + c0[0], top_left[1] + c0[1]],
+            c0,
+            cos: theta.cos(),
+            sin: theta.sin(),
+        }
+    }
+
+    /// The same pose moved by `(dx, dy)`.
+    pub fn shifted(&self, dx: f64, dy: f64) -> Self {
+        Self {
+            centre: [self.centre[0] + dx, self.centre[1] + dy],
+            ..*self
+        }
+    }
+
+    /// Frame pixel to panorama.
+    #[inline]
+    pub fn to_panorama(&self, x: f64, y: f64) -> [f64; 2] {
+        self.affine_map().apply(x, y)
+    }
+
+    /// Panorama pixel to frame.
+    #[inline]
+    pub fn to_frame(&self, x: f64, y: f64) -> [f64; 2] {
+        let (dx, dy) = (x - self.centre[0], y - self.centre[1]);
+        [
+            self.c0[0] + self.cos * dx + self.sin * dy,
+            self.c0[1] - self.sin * dx + self.cos * dy,
+        ]
+    }
+
+    /// Frame-to-panorama map as `[a, b, tx, c, d, ty]`.
+    pub fn affine(&self) -> [f64; 6] {
+        self.affine_map().0
+    }
+
+    fn affine_map(&self) -> Affine {
+        let (c, s) = (self.cos, self.sin);
+        Affine([
+            c,
+            -s,
+            self.centre[0] - (c * self.c0[0] - s * self.c0[1]),
+            s,
+            c,
+            self.centre[1] - (s * self.c0[0] + c * self.c0[1]),
+        ])
+    }
+
+    /// The map from `other`'s frame pixels to this frame's pixels.
+    pub fn from_other(&self, other: &FramePose) -> Affine {
+        let o = other.affine_map().0;
+        // to_frame is affine: p = c0 + R^T (P - centre).
+        let (c, s) = (self.cos, self.sin);
+        let r = [c, s, -s, c]; // R^T
+        let t = [
+            self.c0[0] - (c * self.centre[0] + s * self.centre[1]),
+            self.c0[1] - (-s * self.centre[0] + c * self.centre[1]),
+        ];
+        Affine([
+            r[0] * o[0] + r[1] * o[3],
+            r[0] * o[1] + r[1] * o[4],
+            r[0] * o[2] + r[1] * o[5] + t[0],
+            r[2] * o[0] + r[3] * o[3],
+            r[2] * o[1] + r[3] * o[4],
+            r[2] * o[2] + r[3] * o[5] + t[1],
+        ])
+    }
+
+    /// Half extents of the rotated `w x h` frame's bounding box.
+    fn half_extents(&self, w: usize, h: usize) -> [f64; 2] {
+        let (hw, hh) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
+        let (c, s) = (self.cos.abs(), self.sin.abs());
+        [c * hw + s * hh, s * hw + c * hh]
+    }
+}
+
 /// One frame to composite.
 pub struct Placed<'a> {
     /// Grey pixels, `w x h`.
     pub data: &'a [u8],
-    /// Top-left corner in (unmirrored) panorama pixels.
-    pub pos: [f64; 2],
+    /// Where the frame sits in the (unmirrored) panorama.
+    pub pose: FramePose,
     /// Grey map to the panorama's units (applied after the pattern is removed).
     pub grey: GreyMap,
     /// Fixed-pattern correction in grey levels, `w x h`, subtracted first.
@@ -75,28 +184,33 @@ pub fn composite(
             let mut sum = vec![0.0f64; sw * pano_h];
             let mut wsum = vec![0.0f64; sw * pano_h];
             for f in frames {
-                let (px, py) = (f.pos[0], f.pos[1]);
-                if px + w as f64 <= sx0 as f64 || px >= sx1 as f64 {
+                let [ex, ey] = f.pose.half_extents(w, h);
+                let [cx, cy] = f.pose.centre;
+                if cx + ex < sx0 as f64 || cx - ex > (sx1 - 1) as f64 {
                     continue;
                 }
-                let x_lo = (px.ceil().max(sx0 as f64)) as usize;
-                let x_hi = ((px + (w - 1) as f64).floor().min((sx1 - 1) as f64)) as isize;
-                let y_lo = py.ceil().max(0.0) as usize;
-                let y_hi = ((py + (h - 1) as f64).floor().min((pano_h - 1) as f64)) as isize;
+                let x_lo = (cx - ex).ceil().max(sx0 as f64) as usize;
+                let x_hi = ((cx + ex).floor().min((sx1 - 1) as f64)) as isize;
+                let y_lo = (cy - ey).ceil().max(0.0) as usize;
+                let y_hi = ((cy + ey).floor().min((pano_h - 1) as f64)) as isize;
                 if x_hi < x_lo as isize || y_hi < y_lo as isize {
                     continue;
                 }
+                let (c, s) = (f.pose.cos, f.pose.sin);
                 for yy in y_lo..=y_hi as usize {
-                    let fy = yy as f64 - py;
-                    let wy = (fy + 1.0).min(h as f64 - fy).min(FEATHER_PX);
+                    // Frame coordinates of panorama pixel (x_lo, yy), then steps along x.
+                    let [mut fx, mut fy] = f.pose.to_frame(x_lo as f64, yy as f64);
                     for xx in x_lo..=x_hi as usize {
-                        let fx = xx as f64 - px;
-                        let Some(v) = sample_u8(f.data, w, h, fx, fy) else {
+                        let (px, py) = (fx, fy);
+                        fx += c;
+                        fy -= s;
+                        let Some(v) = sample_u8(f.data, w, h, px, py) else {
                             continue;
                         };
-                        let pat = sample_f32(&f.pattern_grey, w, h, fx, fy);
+                        let pat = sample_f32(&f.pattern_grey, w, h, px, py);
                         let val = f.grey.apply(v - pat);
-                        let wx = (fx + 1.0).min(w as f64 - fx).min(FEATHER_PX);
+                        let wx = (px + 1.0).min(w as f64 - px).min(FEATHER_PX);
+                        let wy = (py + 1.0).min(h as f64 - py).min(FEATHER_PX);
                         let wt = wx.min(wy).max(1e-3);
                         let i = yy * sw + (xx - sx0);
                         sum[i] += wt * val;

@@ -56,6 +56,7 @@ use crate::correlate::phase_shift;
 use crate::panorama::Panorama;
 use crate::preprocess::{FlatField, GreyMap, box_downsample, centred, fit_grey_map, unclipped};
 use crate::video::{FrameReader, GrayFrame};
+use composite::FramePose;
 pub use orchard_datasets::formats::Direction;
 
 /// Progress callback: `(frames_done, frames_total)`; `frames_total` is 0 when the
@@ -92,6 +93,10 @@ pub struct StitchConfig {
     /// By default `false`: on the rendered 300 ft row it was slower (4.9x
     /// instead of 2.3x decode-only) and drifted slightly more (pipeline/README.md).
     pub feature_links: bool,
+    /// Give every frame an in-plane rotation (gimbal roll), measured on the
+    /// keyframe links and solved over the keyframe graph. By default `true`;
+    /// `false` keeps the translation-only model.
+    pub rotation: bool,
 }
 
 impl Default for StitchConfig {
@@ -107,6 +112,7 @@ impl Default for StitchConfig {
             min_frame_px: 32,
             expect_size: None,
             feature_links: false,
+            rotation: true,
         }
     }
 }
@@ -275,6 +281,12 @@ const MAX_LINK_RESIDUAL_PX: f64 = 1.5;
 const SMALL_FLAT_BLUR_PX: usize = 4;
 /// Runs longer than this many frame widths use the along-row flat field for compositing.
 const LONG_RUN_WIDTHS: f64 = 8.0;
+/// Largest plausible rotation between two keyframes, radians (3 degrees).
+const MAX_LINK_ROTATION_RAD: f64 = 0.052;
+/// Weight of "no rotation change" between consecutive keyframes, against 1 for a measured link.
+const CHAIN_ROTATION_WEIGHT: f64 = 0.02;
+/// Rotation links off the solved rotations by more than this are dropped, radians (0.3 degrees).
+const MAX_ROTATION_RESIDUAL_RAD: f64 = 0.005;
 /// Sampling step of the grey-level fit on overlaps, pixels.
 const GREY_SAMPLE_STEP: usize = 2;
 
@@ -315,8 +327,64 @@ pub struct LinkSources {
     pub disagree_phase: usize,
 }
 
-/// A keyframe link as measured: the link, its source, the feature rotation (degrees).
-type MeasuredLink = (Option<graph::Link>, LinkSource, Option<f64>);
+/// A keyframe link as measured.
+#[derive(Debug, Clone, Copy)]
+struct MeasuredLink {
+    /// The translation link, `None` when no measurement passed.
+    link: Option<graph::Link>,
+    /// Which registration gave it.
+    source: LinkSource,
+    /// Rotation of the later keyframe relative to the earlier one, radians.
+    rotation_rad: Option<f64>,
+    /// Where in the earlier keyframe the translation was measured (its
+    /// overlap's centre); `None` for a link between the frame centres.
+    centre_a: Option<[f64; 2]>,
+}
+
+/// Keyframe rotations (radians, mean zero) from the links' relative
+/// rotations by least squares over the keyframe graph, with weak "no change"
+/// links between consecutive keyframes and one robust re-solve.
+fn solve_rotations(nk: usize, measured: &[MeasuredLink]) -> Vec<f64> {
+    let mut links: Vec<graph::Link> = measured
+        .iter()
+        .filter_map(|m| {
+            let (l, r) = (m.link?, m.rotation_rad?);
+            Some(graph::Link {
+                delta: [r, 0.0],
+                weight: 1.0,
+                ..l
+            })
+        })
+        .collect();
+    let chain: Vec<graph::Link> = (1..nk)
+        .map(|b| graph::Link {
+            from: b - 1,
+            to: b,
+            delta: [0.0, 0.0],
+            weight: CHAIN_ROTATION_WEIGHT,
+        })
+        .collect();
+    let init = vec![[0.0; 2]; nk];
+    let solve = |links: &[graph::Link]| {
+        let mut all = links.to_vec();
+        all.extend_from_slice(&chain);
+        graph::solve(nk, &all, &init)
+    };
+    let mut rot = solve(&links);
+    let res = graph::residuals(&rot, &links);
+    let before = links.len();
+    links = links
+        .into_iter()
+        .zip(res)
+        .filter(|(_, r)| *r <= MAX_ROTATION_RESIDUAL_RAD)
+        .map(|(l, _)| l)
+        .collect();
+    if links.len() < before {
+        rot = solve(&links);
+    }
+    let mean = rot.iter().map(|r| r[0]).sum::<f64>() / nk.max(1) as f64;
+    rot.iter().map(|r| r[0] - mean).collect()
+}
 
 /// Graph weight of a feature link, from its inlier support.
 fn feature_weight(f: &features::FeatureLink) -> f64 {
@@ -571,7 +639,10 @@ fn chained_motion(d: &Decoded, warnings: &mut Vec<String>) -> Result<Vec<[f64; 2
             Some(m) => [content[a][0] + m[0], content[a][1] + m[1]],
             None => {
                 bad += 1;
-                [content[i - 1][0] + rough[i][0], content[i - 1][1] + rough[i][1]]
+                [
+                    content[i - 1][0] + rough[i][0],
+                    content[i - 1][1] + rough[i][1],
+                ]
             }
         };
     }
@@ -600,16 +671,31 @@ fn prep_full(data: &[u8], flat: &[f32]) -> Vec<f32> {
     s
 }
 
+/// A keyframe link measured by phase correlation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PhaseLink {
+    /// `pos[b] - pos[a]` at the overlap's centre, full-resolution pixels.
+    delta: [f64; 2],
+    /// Correlation peak of the whole overlap.
+    response: f64,
+    /// Overlap centre in frame a's pixels.
+    centre_a: [f64; 2],
+    /// In-plane rotation of frame b relative to frame a, radians, from the
+    /// shifts of the overlap's halves; `None` when a half has no clear peak.
+    rotation_rad: Option<f64>,
+}
+
 /// Measures `pos[b] - pos[a]` (frame placement, full-res pixels) given the
-/// prediction, by phase correlation of the predicted overlap. `None` when the
-/// overlap is too small or the peak is weak.
+/// prediction, by phase correlation of the predicted overlap, and the relative
+/// rotation from the overlap's left/right and top/bottom halves. `None` when
+/// the overlap is too small or the peak is weak.
 fn measure_link(
     a: &[f32],
     b: &[f32],
     w: usize,
     h: usize,
     pred: [f64; 2],
-) -> Result<Option<([f64; 2], f64)>, Error> {
+) -> Result<Option<PhaseLink>, Error> {
     let (sx, sy) = (pred[0].round() as isize, pred[1].round() as isize);
     let ow = w as isize - sx.abs();
     let oh = h as isize - sy.abs();
@@ -628,20 +714,47 @@ fn measure_link(
     } else {
         (0, (-sy) as usize)
     };
-    let crop = |src: &[f32], x0: usize, y0: usize| -> Vec<f32> {
-        let mut out = Vec::with_capacity(ow * oh);
-        for y in y0..y0 + oh {
-            out.extend_from_slice(&src[y * w + x0..y * w + x0 + ow]);
+    // Sub-rectangle (x, y, width, height) of the overlap, in both frames.
+    let crop = |src: &[f32], x0: usize, y0: usize, r: [usize; 4]| -> Vec<f32> {
+        let mut out = Vec::with_capacity(r[2] * r[3]);
+        for y in y0 + r[1]..y0 + r[1] + r[3] {
+            out.extend_from_slice(&src[y * w + x0 + r[0]..y * w + x0 + r[0] + r[2]]);
         }
         out
     };
-    let ca = crop(a, ax0, ay0);
-    let cb = crop(b, bx0, by0);
-    let s = phase_shift(&ca, &cb, ow, oh)?;
+    let shift = |r: [usize; 4]| -> Result<crate::correlate::Shift, Error> {
+        phase_shift(&crop(a, ax0, ay0, r), &crop(b, bx0, by0, r), r[2], r[3])
+    };
+    let s = shift([0, 0, ow, oh])?;
     if s.response < MIN_LINK_RESPONSE {
         return Ok(None);
     }
-    Ok(Some(([sx as f64 - s.dx, sy as f64 - s.dy], s.response)))
+    // Halves: t(p) = t0 + phi J (p - c) for a small rotation phi (J = [[0, -1], [1, 0]]),
+    // so the right half's dy exceeds the left's by phi * dx_sep, and the
+    // bottom half's dx falls short of the top's by phi * dy_sep.
+    let (hw, hh) = (ow / 2, oh / 2);
+    let halves = [
+        shift([0, 0, hw, oh])?,
+        shift([ow - hw, 0, hw, oh])?,
+        shift([0, 0, ow, hh])?,
+        shift([0, oh - hh, ow, hh])?,
+    ];
+    let rotation_rad = if halves.iter().all(|q| q.response >= MIN_LINK_RESPONSE) {
+        // Shifts are of content (b = a moved by s), the link is -s: t = -s.
+        let (sep_x, sep_y) = ((ow - hw) as f64, (oh - hh) as f64);
+        let d_lr = -(halves[1].dy - halves[0].dy); // phi * sep_x
+        let d_tb = -(halves[3].dx - halves[2].dx); // -phi * sep_y
+        let phi = (sep_x * d_lr - sep_y * d_tb) / (sep_x * sep_x + sep_y * sep_y);
+        (phi.abs() <= MAX_LINK_ROTATION_RAD).then_some(phi)
+    } else {
+        None
+    };
+    Ok(Some(PhaseLink {
+        delta: [sx as f64 - s.dx, sy as f64 - s.dy],
+        response: s.response,
+        centre_a: [ax0 as f64 + ow as f64 / 2.0, ay0 as f64 + oh as f64 / 2.0],
+        rotation_rad,
+    }))
 }
 
 fn stitch_decoded(
@@ -710,33 +823,91 @@ fn stitch_decoded(
             let pred = [chain[ib][0] - chain[ia][0], chain[ib][1] - chain[ia][1]];
             let tol = LINK_TOLERANCE_PX + LINK_TOLERANCE_FRAC * pred[0].hypot(pred[1]);
             let phase = measure_link(&prepped[a], &prepped[b], w, h, pred)?
-                .filter(|(m, _)| (m[0] - pred[0]).hypot(m[1] - pred[1]) <= tol);
+                .filter(|p| (p.delta[0] - pred[0]).hypot(p.delta[1] - pred[1]) <= tol);
             let feature = match (&feats[a], &feats[b]) {
                 (Some(fa), Some(fb)) => features::match_pair(fa, fb, w, h, pred, tol)?,
                 _ => None,
             };
-            let rotation = feature.map(|f| f.rotation_rad.to_degrees());
-            let Some((delta, weight, source)) = choose_link(phase, feature) else {
-                return Ok((None, LinkSource::None, None));
+            let none = MeasuredLink {
+                link: None,
+                source: LinkSource::None,
+                rotation_rad: None,
+                centre_a: None,
             };
-            Ok((
-                Some(graph::Link {
+            let Some((delta, weight, source)) =
+                choose_link(phase.map(|p| (p.delta, p.response)), feature)
+            else {
+                return Ok(none);
+            };
+            // Feature deltas are between frame centres already; phase
+            // correlation measures the overlap's centre.
+            let by_features = matches!(source, LinkSource::Feature | LinkSource::DisagreeFeature);
+            let (rotation_rad, centre_a) = match (by_features, feature, phase) {
+                (true, Some(f), _) => (Some(f.rotation_rad), None),
+                (_, _, Some(p)) => (p.rotation_rad, Some(p.centre_a)),
+                _ => (None, None),
+            };
+            Ok(MeasuredLink {
+                link: Some(graph::Link {
                     from: a,
                     to: b,
                     delta,
                     weight,
                 }),
                 source,
-                rotation,
-            ))
+                rotation_rad,
+                centre_a,
+            })
         })
         .collect::<Result<_, _>>()?;
     let link_rotations_deg: Vec<(usize, usize, f64)> = pairs
         .iter()
         .zip(&measured)
-        .filter_map(|(&(a, b), m)| m.2.map(|r| (key_frames[a], key_frames[b], r)))
+        .filter_map(|(&(a, b), m)| {
+            m.rotation_rad
+                .map(|r| (key_frames[a], key_frames[b], r.to_degrees()))
+        })
         .collect();
-    let count = |s: LinkSource| measured.iter().filter(|m| m.1 == s).count();
+    // Keyframe rotations from the rotation links (least squares over the same
+    // graph, "no change" as a weak chain link, mean rotation zero: the row's
+    // average roll is not observable and a level camera is the expectation).
+    let key_rot: Vec<f64> = if config.rotation {
+        solve_rotations(nk, &measured)
+    } else {
+        vec![0.0; nk]
+    };
+    // Links between frame centres in panorama axes. With frame poses
+    // P = c + R(theta) (p - c0), phase correlation at the overlap's centre q_a
+    // measures t = R(-theta_b) dc + phi J (q_a - c0) (phi = theta_b - theta_a,
+    // J = [[0, -1], [1, 0]]), so dc = R(theta_b) (t - phi J (q_a - c0)); a
+    // feature link is b's centre in a's pixels, dc = R(theta_a) delta. (A
+    // rolled camera sees the along-row motion turned by its roll.)
+    let c0 = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
+    let rotate = |v: [f64; 2], th: f64| {
+        let (c, s) = (th.cos(), th.sin());
+        [c * v[0] - s * v[1], s * v[0] + c * v[1]]
+    };
+    let measured: Vec<MeasuredLink> = measured
+        .into_iter()
+        .map(|mut m| {
+            if let Some(l) = m.link.as_mut() {
+                let (ta, tb) = (key_rot[l.from], key_rot[l.to]);
+                l.delta = match m.centre_a {
+                    Some(q) => {
+                        let phi = tb - ta;
+                        let v = [
+                            l.delta[0] + phi * (q[1] - c0[1]),
+                            l.delta[1] - phi * (q[0] - c0[0]),
+                        ];
+                        rotate(v, tb)
+                    }
+                    None => rotate(l.delta, ta),
+                };
+            }
+            m
+        })
+        .collect();
+    let count = |s: LinkSource| measured.iter().filter(|m| m.source == s).count();
     let link_sources = LinkSources {
         feature: count(LinkSource::Feature),
         phase: count(LinkSource::Phase),
@@ -761,8 +932,8 @@ fn stitch_decoded(
             ));
         }
     }
-    let mut rejected = measured.iter().filter(|m| m.0.is_none()).count();
-    let mut links: Vec<graph::Link> = measured.into_iter().filter_map(|m| m.0).collect();
+    let mut rejected = measured.iter().filter(|m| m.link.is_none()).count();
+    let mut links: Vec<graph::Link> = measured.into_iter().filter_map(|m| m.link).collect();
     let chain_links: Vec<graph::Link> = (1..nk)
         .map(|b| {
             let (ia, ib) = (key_frames[b - 1], key_frames[b]);
@@ -827,25 +998,31 @@ fn stitch_decoded(
             [key_pos[k][0] - chain[i][0], key_pos[k][1] - chain[i][1]]
         })
         .collect();
+    // Frame rotations: linear between keyframes.
+    let mut theta = vec![0.0f64; n];
     let mut seg = 0;
-    for (i, p) in pos.iter_mut().enumerate() {
+    for (i, (p, th)) in pos.iter_mut().zip(theta.iter_mut()).enumerate() {
         while seg + 1 < nk && key_frames[seg + 1] <= i {
             seg += 1;
         }
-        let c = if i <= key_frames[0] {
-            corr[0]
+        let (c, r) = if i <= key_frames[0] {
+            (corr[0], key_rot[0])
         } else if seg + 1 >= nk {
-            corr[nk - 1]
+            (corr[nk - 1], key_rot[nk - 1])
         } else {
             let (a, b) = (key_frames[seg], key_frames[seg + 1]);
             let t = (i - a) as f64 / (b - a) as f64;
-            [
-                corr[seg][0] + t * (corr[seg + 1][0] - corr[seg][0]),
-                corr[seg][1] + t * (corr[seg + 1][1] - corr[seg][1]),
-            ]
+            (
+                [
+                    corr[seg][0] + t * (corr[seg + 1][0] - corr[seg][0]),
+                    corr[seg][1] + t * (corr[seg + 1][1] - corr[seg][1]),
+                ],
+                key_rot[seg] + t * (key_rot[seg + 1] - key_rot[seg]),
+            )
         };
         p[0] += c[0];
         p[1] += c[1];
+        *th = r;
     }
     // 6-7. Frames to composite, their grey maps, the composite.
     let comp_step = config.composite_step_frac * w as f64;
@@ -879,7 +1056,8 @@ fn stitch_decoded(
         .map(|c| {
             let (ka, kb) = (comp[c - 1], comp[c]);
             let (ia, ib) = (d.full[ka].0, d.full[kb].0);
-            let m = [pos[ib][0] - pos[ia][0], pos[ib][1] - pos[ia][1]];
+            let b_to_a = FramePose::new(pos[ia], theta[ia], c0)
+                .from_other(&FramePose::new(pos[ib], theta[ib], c0));
             let (fa, fb) = (&d.full[ka].1, &d.full[kb].1);
             let (mut from, mut to) = (Vec::new(), Vec::new());
             for y in (0..h).step_by(GREY_SAMPLE_STEP) {
@@ -888,7 +1066,7 @@ fn stitch_decoded(
                     if !unclipped(vb) {
                         continue;
                     }
-                    let (xa, ya) = (x as f64 + m[0], y as f64 + m[1]);
+                    let [xa, ya] = b_to_a.apply(x as f64, y as f64);
                     if let Some(va) = composite::sample_u8(fa, w, h, xa, ya) {
                         let pa = composite::sample_f32(&patterns[c - 1], w, h, xa, ya) as f32;
                         from.push(vb as f32 - patterns[c][y * w + x]);
@@ -912,21 +1090,29 @@ fn stitch_decoded(
             None => greys[c - 1],
         };
     }
-    // Panorama frame.
-    let xmin = pos
-        .iter()
-        .map(|p| p[0])
-        .fold(f64::INFINITY, f64::min)
-        .floor();
-    let ymin = pos
-        .iter()
-        .map(|p| p[1])
-        .fold(f64::INFINITY, f64::min)
-        .floor();
-    let xmax = pos.iter().map(|p| p[0]).fold(f64::NEG_INFINITY, f64::max);
-    let ymax = pos.iter().map(|p| p[1]).fold(f64::NEG_INFINITY, f64::max);
-    let pano_w = (xmax - xmin).ceil() as usize + w;
-    let pano_h = (ymax - ymin).ceil() as usize + h;
+    // Panorama frame: the bounding box of every (rotated) frame.
+    let poses: Vec<FramePose> = (0..n)
+        .map(|i| FramePose::new(pos[i], theta[i], c0))
+        .collect();
+    let (mut xmin, mut ymin) = (f64::INFINITY, f64::INFINITY);
+    let (mut xmax, mut ymax) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for p in &poses {
+        for (x, y) in [
+            (0.0, 0.0),
+            (w as f64 - 1.0, 0.0),
+            (0.0, h as f64 - 1.0),
+            (w as f64 - 1.0, h as f64 - 1.0),
+        ] {
+            let [px, py] = p.to_panorama(x, y);
+            xmin = xmin.min(px);
+            xmax = xmax.max(px);
+            ymin = ymin.min(py);
+            ymax = ymax.max(py);
+        }
+    }
+    let (xmin, ymin) = (xmin.floor(), ymin.floor());
+    let pano_w = (xmax - xmin).ceil() as usize + 1;
+    let pano_h = (ymax - ymin).ceil() as usize + 1;
     let placed: Vec<composite::Placed<'_>> = comp
         .iter()
         .zip(greys)
@@ -935,7 +1121,7 @@ fn stitch_decoded(
             let i = d.full[k].0;
             composite::Placed {
                 data: &d.full[k].1,
-                pos: [pos[i][0] - xmin, pos[i][1] - ymin],
+                pose: poses[i].shifted(-xmin, -ymin),
                 grey,
                 pattern_grey,
             }
@@ -951,21 +1137,21 @@ fn stitch_decoded(
     let is_key: std::collections::HashSet<usize> = key_frames.iter().copied().collect();
     let frames = (0..n)
         .map(|i| {
-            let (tx, ty) = (pos[i][0] - xmin, pos[i][1] - ymin);
+            let a = poses[i].shifted(-xmin, -ymin).affine();
             let hmat = if mirrored {
                 [
-                    -1.0,
-                    0.0,
-                    (pano_w - 1) as f64 - tx,
-                    0.0,
-                    1.0,
-                    ty,
+                    -a[0],
+                    -a[1],
+                    (pano_w - 1) as f64 - a[2],
+                    a[3],
+                    a[4],
+                    a[5],
                     0.0,
                     0.0,
                     1.0,
                 ]
             } else {
-                [1.0, 0.0, tx, 0.0, 1.0, ty, 0.0, 0.0, 1.0]
+                [a[0], a[1], a[2], a[3], a[4], a[5], 0.0, 0.0, 1.0]
             };
             FrameTransform {
                 index: i,

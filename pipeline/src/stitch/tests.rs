@@ -73,9 +73,11 @@ fn score(res: &StitchResult, truth: &SweepTruth, scene: &Scene, cfg: &SweepConfi
             if !v.is_finite() {
                 continue;
             }
-            // Invert x_p = h0 * x + h2 (h0 = +-1), y_p = y + h5.
-            let fx = (px as f64 - h[2]) / h[0];
-            let fy = py as f64 - h[5];
+            // Invert the affine x_p = h0 x + h1 y + h2, y_p = h3 x + h4 y + h5.
+            let det = h[0] * h[4] - h[1] * h[3];
+            let (u, w) = (px as f64 - h[2], py as f64 - h[5]);
+            let fx = (h[4] * u - h[1] * w) / det;
+            let fy = (-h[3] * u + h[0] * w) / det;
             let sx = (c0[0] + fx) * cfg.scene_px_per_frame_px;
             let sy = (c0[1] + fy) * cfg.scene_px_per_frame_px;
             let want = g0 * (scene.sample_at(sx, sy) as f64 - 128.0) + 128.0 + o0;
@@ -259,9 +261,12 @@ fn rendered_flight_meets_the_issue_targets() -> Result<(), Error> {
     let truth_row = &truth.rows[0];
     // ORCHARD_FEATURE_LINKS=1 measures the opt-in feature links for comparison.
     let feature_links = std::env::var("ORCHARD_FEATURE_LINKS").is_ok_and(|v| v == "1");
+    // ORCHARD_NO_ROTATION=1 measures the translation-only frame model.
+    let rotation = !std::env::var("ORCHARD_NO_ROTATION").is_ok_and(|v| v == "1");
     let config = StitchConfig {
         direction: row.direction,
         feature_links,
+        rotation,
         ..StitchConfig::default()
     };
     let mut panoramas = Vec::new();
@@ -306,6 +311,33 @@ fn rendered_flight_meets_the_issue_targets() -> Result<(), Error> {
             res.link_residual_px,
             res.warnings
         );
+        {
+            // Frame rotations (from the transforms) against the renderer's roll, means removed.
+            let rot: Vec<f64> = res
+                .frames
+                .iter()
+                .take(n)
+                .map(|f| f.to_panorama.map_or(0.0, |h| h[3].atan2(h[4]).to_degrees()))
+                .collect();
+            let roll: Vec<f64> = run.frames.iter().take(n).map(|f| f.roll_deg).collect();
+            let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+            let (mr, mt) = (mean(&rot), mean(&roll));
+            let rms = |sign: f64| {
+                (rot.iter()
+                    .zip(&roll)
+                    .map(|(r, t)| (r - mr - sign * (t - mt)).powi(2))
+                    .sum::<f64>()
+                    / n.max(1) as f64)
+                    .sqrt()
+            };
+            let spread =
+                (roll.iter().map(|t| (t - mt).powi(2)).sum::<f64>() / n.max(1) as f64).sqrt();
+            eprintln!(
+                "{name}: frame rotation vs truth roll: rms error {:.3} deg (sign +), {:.3} deg (sign -); roll spread {spread:.3} deg",
+                rms(1.0),
+                rms(-1.0)
+            );
+        }
         if !res.link_rotations_deg.is_empty() {
             // Feature rotations against the renderer's roll difference (either sign convention).
             let roll: Vec<f64> = run.frames.iter().map(|f| f.roll_deg).collect();
@@ -487,4 +519,86 @@ fn diag_chain_vs_truth() -> Result<(), Error> {
     }
     eprintln!("{warnings:?}");
     Ok(())
+}
+
+/// A textured frame pair: b is a rotated by `phi` about the frame centre and
+/// its pixels moved by `t`: `p_a = c0 + R(phi) (p_b + t - c0)`.
+fn rotated_pair(w: usize, h: usize, t: [f64; 2], phi: f64) -> (Vec<f32>, Vec<f32>) {
+    let tex = |x: f64, y: f64| -> f32 {
+        (crate::synth::value_noise(x, y, 4.0, 3) + 0.6 * crate::synth::value_noise(x, y, 11.0, 4))
+            as f32
+    };
+    let c0 = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
+    let a: Vec<f32> = (0..w * h)
+        .map(|i| tex((i % w) as f64, (i / w) as f64))
+        .collect();
+    // b at p_b shows a at p_a = c0 + R(phi) (p_b + t - c0).
+    let (c, s) = (phi.cos(), phi.sin());
+    let b: Vec<f32> = (0..w * h)
+        .map(|i| {
+            let (dx, dy) = ((i % w) as f64 + t[0] - c0[0], (i / w) as f64 + t[1] - c0[1]);
+            tex(c0[0] + c * dx - s * dy, c0[1] + s * dx + c * dy)
+        })
+        .collect();
+    (a, b)
+}
+
+#[test]
+fn links_measure_the_rotation_between_keyframes() -> Result<(), Error> {
+    let (w, h) = (336, 256);
+    for (t, phi_deg) in [
+        ([67.0, 2.0], 0.8),
+        ([-60.0, -3.0], -1.5),
+        ([70.0, 0.0], 0.0),
+    ] {
+        let phi = f64::to_radians(phi_deg);
+        let (a, b) = rotated_pair(w, h, t, phi);
+        let link = measure_link(&a, &b, w, h, t)?.expect("a clear peak");
+        let got = link.rotation_rad.expect("rotation measured");
+        assert!(
+            (got - phi).to_degrees().abs() < 0.1,
+            "rotation {} deg vs {phi_deg}",
+            got.to_degrees()
+        );
+        // The centre-to-centre delta after removing the rotation's share at the overlap centre.
+        let c0 = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
+        let q = link.centre_a;
+        let v = [
+            link.delta[0] + got * (q[1] - c0[1]),
+            link.delta[1] - got * (q[0] - c0[0]),
+        ];
+        // Frame a unrotated, frame b turned by phi: the centre moved by R(phi) t.
+        let (c, s) = (got.cos(), got.sin());
+        let dc = [c * v[0] - s * v[1], s * v[0] + c * v[1]];
+        let want = [
+            phi.cos() * t[0] - phi.sin() * t[1],
+            phi.sin() * t[0] + phi.cos() * t[1],
+        ];
+        // Measured: within 0.05 px at 0.8 degrees, 0.3 px at 1.5 degrees.
+        assert!(
+            (dc[0] - want[0]).abs() < 0.4 && (dc[1] - want[1]).abs() < 0.4,
+            "centre delta {dc:?} vs {want:?} (raw {:?})",
+            link.delta
+        );
+    }
+    Ok(())
+}
+
+#[test]
+fn frame_poses_map_both_ways() {
+    let c0 = [167.5, 127.5];
+    let a = composite::FramePose::new([10.0, -3.0], 0.02, c0);
+    let b = composite::FramePose::new([75.0, 1.5], -0.01, c0);
+    for (x, y) in [(0.0, 0.0), (335.0, 12.0), (100.0, 255.0)] {
+        let p = a.to_panorama(x, y);
+        let back = a.to_frame(p[0], p[1]);
+        assert!((back[0] - x).abs() < 1e-9 && (back[1] - y).abs() < 1e-9);
+        let via = b.to_panorama(x, y);
+        let in_a = a.to_frame(via[0], via[1]);
+        let direct = a.from_other(&b).apply(x, y);
+        assert!((in_a[0] - direct[0]).abs() < 1e-9 && (in_a[1] - direct[1]).abs() < 1e-9);
+    }
+    // The centre maps to the placed centre.
+    let p = a.to_panorama(c0[0], c0[1]);
+    assert!((p[0] - 177.5).abs() < 1e-9 && (p[1] - 124.5).abs() < 1e-9);
 }
