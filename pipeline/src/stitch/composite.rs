@@ -56,13 +56,13 @@ impl FramePose {
 
     /// Frame pixel to panorama.
     #[inline]
-    pub fn to_panorama(&self, x: f64, y: f64) -> [f64; 2] {
+    pub fn frame_to_panorama(&self, x: f64, y: f64) -> [f64; 2] {
         self.affine_map().apply(x, y)
     }
 
     /// Panorama pixel to frame.
     #[inline]
-    pub fn to_frame(&self, x: f64, y: f64) -> [f64; 2] {
+    pub fn panorama_to_frame(&self, x: f64, y: f64) -> [f64; 2] {
         let (dx, dy) = (x - self.centre[0], y - self.centre[1]);
         [
             self.c0[0] + self.cos * dx + self.sin * dy,
@@ -88,7 +88,7 @@ impl FramePose {
     }
 
     /// The map from `other`'s frame pixels to this frame's pixels.
-    pub fn from_other(&self, other: &FramePose) -> Affine {
+    pub fn map_from(&self, other: &FramePose) -> Affine {
         let o = other.affine_map().0;
         // to_frame is affine: p = c0 + R^T (P - centre).
         let (c, s) = (self.cos, self.sin);
@@ -199,7 +199,7 @@ pub fn composite(
                 let (c, s) = (f.pose.cos, f.pose.sin);
                 for yy in y_lo..=y_hi as usize {
                     // Frame coordinates of panorama pixel (x_lo, yy), then steps along x.
-                    let [mut fx, mut fy] = f.pose.to_frame(x_lo as f64, yy as f64);
+                    let [mut fx, mut fy] = f.pose.panorama_to_frame(x_lo as f64, yy as f64);
                     for xx in x_lo..=x_hi as usize {
                         let (px, py) = (fx, fy);
                         fx += c;

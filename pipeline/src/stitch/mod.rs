@@ -1057,7 +1057,7 @@ fn stitch_decoded(
             let (ka, kb) = (comp[c - 1], comp[c]);
             let (ia, ib) = (d.full[ka].0, d.full[kb].0);
             let b_to_a = FramePose::new(pos[ia], theta[ia], c0)
-                .from_other(&FramePose::new(pos[ib], theta[ib], c0));
+                .map_from(&FramePose::new(pos[ib], theta[ib], c0));
             let (fa, fb) = (&d.full[ka].1, &d.full[kb].1);
             let (mut from, mut to) = (Vec::new(), Vec::new());
             for y in (0..h).step_by(GREY_SAMPLE_STEP) {
@@ -1103,7 +1103,7 @@ fn stitch_decoded(
             (0.0, h as f64 - 1.0),
             (w as f64 - 1.0, h as f64 - 1.0),
         ] {
-            let [px, py] = p.to_panorama(x, y);
+            let [px, py] = p.frame_to_panorama(x, y);
             xmin = xmin.min(px);
             xmax = xmax.max(px);
             ymin = ymin.min(py);

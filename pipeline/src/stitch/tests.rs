@@ -590,15 +590,15 @@ fn frame_poses_map_both_ways() {
     let a = composite::FramePose::new([10.0, -3.0], 0.02, c0);
     let b = composite::FramePose::new([75.0, 1.5], -0.01, c0);
     for (x, y) in [(0.0, 0.0), (335.0, 12.0), (100.0, 255.0)] {
-        let p = a.to_panorama(x, y);
-        let back = a.to_frame(p[0], p[1]);
+        let p = a.frame_to_panorama(x, y);
+        let back = a.panorama_to_frame(p[0], p[1]);
         assert!((back[0] - x).abs() < 1e-9 && (back[1] - y).abs() < 1e-9);
-        let via = b.to_panorama(x, y);
-        let in_a = a.to_frame(via[0], via[1]);
-        let direct = a.from_other(&b).apply(x, y);
+        let via = b.frame_to_panorama(x, y);
+        let in_a = a.panorama_to_frame(via[0], via[1]);
+        let direct = a.map_from(&b).apply(x, y);
         assert!((in_a[0] - direct[0]).abs() < 1e-9 && (in_a[1] - direct[1]).abs() < 1e-9);
     }
     // The centre maps to the placed centre.
-    let p = a.to_panorama(c0[0], c0[1]);
+    let p = a.frame_to_panorama(c0[0], c0[1]);
     assert!((p[0] - 177.5).abs() < 1e-9 && (p[1] - 124.5).abs() < 1e-9);
 }
