@@ -85,8 +85,6 @@ fn check_targets(scenario: &str, e: &Value) {
 macro_rules! scenario_test {
     ($name:ident, $scenario:expr, $seed:expr, $len:expr) => {
         #[test]
-        #[ignore = "minutes in a debug build, and the accuracy targets are not met yet on \
-                    unseen seeds (pipeline/README.md); run with --release -- --ignored"]
         fn $name() {
             let e = render_inspect_eval($scenario, $seed, $len);
             check_targets($scenario, &e);
