@@ -32,6 +32,7 @@
 //!    boundary.
 
 mod filters;
+mod noclear;
 
 use ndarray::{Array2, ArrayView2, Zip};
 use orchard_datasets::formats::{
@@ -107,6 +108,13 @@ const MIN_BAND_SNR: f64 = 0.5;
 /// A zone whose baseline effect is below this fraction of the row's typical
 /// effect has too little sprayed canopy to judge.
 const MIN_ZONE_EFFECT: f64 = 0.3;
+
+/// Without a clear run the polarity confidence is scaled by this (weaker evidence).
+const FALLBACK_CONFIDENCE: f64 = 0.8;
+/// ... and by this when the wetting pattern and the canopy level disagree.
+const FALLBACK_DISAGREE_CONFIDENCE: f64 = 0.3;
+/// Without a clear run the emitter scores are pulled toward 0.5 by this factor.
+const FALLBACK_SCORE_SCALE: f64 = 0.8;
 
 /// Knobs of the classifier.
 #[derive(Debug, Clone, PartialEq)]
@@ -224,6 +232,17 @@ pub struct RowEffects {
     pub polarity: PolarityEstimate,
     /// Warnings from the normalisation.
     pub warnings: Vec<String>,
+    /// Without a clear run: the unsprayed level of each panorama row estimated
+    /// from the baseline (baseline units), which stands in for the clear run.
+    dry_level: Option<Vec<f32>>,
+}
+
+impl RowEffects {
+    /// Whether the row had no clear run and its unsprayed reference was
+    /// estimated from the baseline (weaker evidence: scores are lowered).
+    pub fn is_fallback(&self) -> bool {
+        self.dry_level.is_some()
+    }
 }
 
 fn bad(row: &str, message: impl Into<String>) -> Error {
@@ -253,6 +272,18 @@ fn clear_difference(
     run: ArrayView2<'_, f32>,
     clear: ArrayView2<'_, f32>,
 ) -> Result<ClearDifference, Error> {
+    reference_difference(row, what, "clear", run, clear)
+}
+
+/// [`clear_difference`] against any never-wet-on-sky-and-ground `reference`
+/// run (named `reference_name` in messages).
+fn reference_difference(
+    row: &str,
+    what: &str,
+    reference_name: &str,
+    run: ArrayView2<'_, f32>,
+    clear: ArrayView2<'_, f32>,
+) -> Result<ClearDifference, Error> {
     // Rows that both runs cover over a fair share of the row: the registered
     // runs need not span the same heights.
     let rows: Vec<usize> = (0..run.nrows())
@@ -269,7 +300,7 @@ fn clear_difference(
     if rows.len() < 20 {
         return Err(bad(
             row,
-            format!("the {what} and clear panoramas share too few rows"),
+            format!("the {what} and {reference_name} panoramas share too few rows"),
         ));
     }
     let n_sky = ((rows.len() as f64 * SKY_ROWS_FRAC).ceil() as usize).max(2);
@@ -295,7 +326,7 @@ fn clear_difference(
     let too_few = || {
         bad(
             row,
-            format!("the {what} and clear panoramas barely overlap"),
+            format!("the {what} and {reference_name} panoramas barely overlap"),
         )
     };
     let msx = median(&mut sx.clone()).ok_or_else(too_few)?;
@@ -305,7 +336,9 @@ fn clear_difference(
     if (mgx - msx).abs() < 1e-6 {
         return Err(bad(
             row,
-            format!("sky and ground look alike in the clear run; cannot normalise the {what} gain"),
+            format!(
+                "sky and ground look alike in the {reference_name} run; cannot normalise the {what} gain"
+            ),
         ));
     }
     let a0 = (mgy - msy) / (mgx - msx);
@@ -346,12 +379,9 @@ pub fn row_effects(input: &RowInput<'_>) -> Result<RowEffects, Error> {
     if !(input.ft_per_px.is_finite() && input.ft_per_px > 0.0) {
         return Err(bad(input.id, "ft_per_px must be a positive number"));
     }
-    let clear = input.clear.ok_or_else(|| {
-        bad(
-            input.id,
-            "no clear run: this version needs the clear (unsprayed) pass to measure the spray effect",
-        )
-    })?;
+    let Some(clear) = input.clear else {
+        return row_effects_without_clear(input);
+    };
     let (d_b, noise_b, map_b) = clear_difference(input.id, "baseline", input.baseline, clear)?;
     let (d_i, _, map_i) = clear_difference(input.id, "inspection", input.inspection, clear)?;
     // Polarity from the middle rows (canopy for sure).
@@ -392,6 +422,98 @@ pub fn row_effects(input: &RowInput<'_>) -> Result<RowEffects, Error> {
             confidence,
         },
         warnings,
+        dry_level: None,
+    })
+}
+
+/// [`row_effects`] of a row flown without a clear run: the unsprayed
+/// reference is estimated from the baseline (see [`noclear`]), the inspection
+/// is mapped into the baseline's units on sky and ground.
+fn row_effects_without_clear(input: &RowInput<'_>) -> Result<RowEffects, Error> {
+    let geo = ZoneGeometry::of(input.kind);
+    let nominal: Vec<f64> = input
+        .emitters
+        .iter()
+        .map(|e| input.x0_px + e.position_ft / input.ft_per_px)
+        .collect();
+    let dry = noclear::dry_reference(input.baseline, geo, input.ft_per_px, &nominal).ok_or_else(
+        || {
+            bad(
+                input.id,
+                "no clear run, and the baseline shows no along-row wetting pattern to estimate \
+                 the unsprayed canopy from",
+            )
+        },
+    )?;
+    // Baseline grey -> inspection grey on the never-wet sky and ground rows.
+    let (_, noise, map_i) = reference_difference(
+        input.id,
+        "inspection",
+        "baseline",
+        input.inspection,
+        input.baseline,
+    )?;
+    let (ai, bi) = map_i;
+    let level = |y: usize| dry.level[y];
+    let mut d_b = Array2::<f32>::from_elem(input.baseline.dim(), f32::NAN);
+    let mut d_i = d_b.clone();
+    for ((y, x), o) in d_b.indexed_iter_mut() {
+        *o = input.baseline[(y, x)] - level(y);
+    }
+    for ((y, x), o) in d_i.indexed_iter_mut() {
+        *o = input.inspection[(y, x)] - (ai * level(y) + bi);
+    }
+    // Polarity from the middle rows, as with a clear run.
+    let rows = covered_rows(input.inspection);
+    let (lo, hi) = (rows[rows.len() * 3 / 10], rows[rows.len() * 7 / 10]);
+    let mut mid: Vec<f64> = d_b
+        .slice(ndarray::s![lo..hi, ..])
+        .iter()
+        .filter(|v| v.is_finite())
+        .map(|&v| f64::from(v))
+        .collect();
+    let m = median(&mut mid).ok_or_else(|| bad(input.id, "no canopy pixels"))?;
+    let darker = m < 0.0;
+    let white_hot = input.palette == Palette::WhiteHot;
+    let polarity = if darker == white_hot {
+        SprayPolarity::Cooling
+    } else {
+        SprayPolarity::Warming
+    };
+    // The two-run anchor noise stands in for the clear run's (it is about as large).
+    let snr = m.abs() / noise.max(1e-9);
+    let mut confidence = (1.0 - (-snr / 3.0).exp()) * FALLBACK_CONFIDENCE;
+    let mut warnings = vec![format!(
+        "no clear run: the unsprayed canopy was estimated from the baseline (canopy between \
+         and beyond the emitters' wetting; pattern correlation {:.2}); scores are lowered",
+        dry.comb_correlation.abs()
+    )];
+    if (dry.comb_correlation < 0.0) != darker {
+        confidence *= FALLBACK_DISAGREE_CONFIDENCE;
+        warnings.push(
+            "no clear run: the baseline's wetting pattern and its canopy level disagree on \
+             the spray polarity"
+                .to_string(),
+        );
+    }
+    if confidence < 0.5 {
+        warnings.push(format!(
+            "the baseline spray barely changed the canopy temperature (effect {snr:.1} x noise); \
+             faults may be missed"
+        ));
+    }
+    Ok(RowEffects {
+        d_baseline: d_b,
+        d_inspection: d_i,
+        noise_baseline: noise,
+        map_baseline: (1.0, 0.0),
+        map_inspection: map_i,
+        polarity: PolarityEstimate {
+            polarity,
+            confidence,
+        },
+        warnings,
+        dry_level: Some(dry.level),
     })
 }
 
@@ -814,6 +936,11 @@ pub fn classify_row(
     for (u, (e, f)) in input.emitters.iter().zip(&features).enumerate() {
         let xc = f.x_px;
         let (status, zone, score) = decide(f, spot_owner[u], spot_threshold, geo, cfg);
+        let score = if effects.is_fallback() {
+            0.5 + (score - 0.5) * FALLBACK_SCORE_SCALE
+        } else {
+            score
+        };
         let zone_rows = |z: Option<Zone>| -> (f64, f64) {
             let top = band.top_px;
             let bot = band.bottom_px;
@@ -949,6 +1076,30 @@ fn realign(
     let mut d_b = effects.d_baseline.clone();
     let mut d_i = effects.d_inspection.clone();
     let Some(clear) = input.clear else {
+        if let Some(level) = &effects.dry_level {
+            // No clear run: only the baseline moves; its unsprayed level is per panorama row.
+            let hp_i = high_pass(input.inspection);
+            let hp_b = high_pass(input.baseline);
+            for &xc in xs {
+                let xa = (xc - half_cell_px).max(0.0) as usize;
+                let xb = ((xc + half_cell_px).max(0.0) as usize).min(w);
+                if xa >= xb || rows.0 >= rows.1 {
+                    continue;
+                }
+                let (dx, dy) = best_shift(&hp_i, &hp_b, (xa, xb), rows);
+                for y in 0..h {
+                    let my = y as i64 + dy;
+                    for x in xa..xb {
+                        let mx = x as i64 + dx;
+                        d_b[(y, x)] = if my < 0 || mx < 0 || my >= h as i64 || mx >= w as i64 {
+                            f32::NAN
+                        } else {
+                            input.baseline[(my as usize, mx as usize)] - level[my as usize]
+                        };
+                    }
+                }
+            }
+        }
         let eb = box_mean(d_b.view(), r_smooth, r_smooth).mapv(|v| s * v);
         let ei = box_mean(d_i.view(), r_smooth, r_smooth).mapv(|v| s * v);
         return (eb, ei);
@@ -1089,5 +1240,7 @@ impl MaxFault for Status {
     }
 }
 
+#[cfg(test)]
+mod flights;
 #[cfg(test)]
 mod tests;

@@ -124,13 +124,22 @@ pub(crate) fn classify_sim(
     sim: &Sim,
     palette: Palette,
 ) -> Result<(RowEffects, RowClassification), Error> {
+    classify_sim_with(sim, palette, true)
+}
+
+/// As [`classify_sim`], with or without the clear run.
+pub(crate) fn classify_sim_with(
+    sim: &Sim,
+    palette: Palette,
+    with_clear: bool,
+) -> Result<(RowEffects, RowClassification), Error> {
     let input = RowInput {
         id: "A",
         kind: sim.scene.emitter_kind,
         emitters: &sim.emitters,
         inspection: sim.inspection.view(),
         baseline: sim.baseline.view(),
-        clear: Some(sim.clear.view()),
+        clear: with_clear.then(|| sim.clear.view()),
         ft_per_px: FT_PER_PX,
         x0_px: sim.x0_px,
         palette,
@@ -240,5 +249,91 @@ fn mixed_long_row() -> Result<(), Error> {
     let (_, c) = classify_sim(&sim, Palette::WhiteHot)?;
     let m = mistakes(&sim, &c);
     assert!(m.len() <= 1, "{m:#?}");
+    Ok(())
+}
+
+// ---- rows without a clear run ----
+
+#[test]
+#[ignore = "diagnostic printout for tuning the no-clear fallback"]
+fn print_features_without_clear() -> Result<(), Error> {
+    for (name, seed, pal) in [
+        ("hadar-hot", 3, Palette::WhiteHot),
+        ("hadar-cold", 5, Palette::BlackHot),
+        ("spinner-cold", 3, Palette::WhiteHot),
+        ("spinner-hot", 4, Palette::WhiteHot),
+    ] {
+        let len = Scenario::by_name(name).expect("scenario").default_length_ft;
+        let sim = simulate(name, seed, len, pal);
+        let (fx, c) = classify_sim_with(&sim, pal, false)?;
+        println!("== {name} seed {seed}: {:?} {:?}", fx.polarity, c.warnings);
+        for ((t, r), f) in sim.scene.emitters.iter().zip(&c.emitters).zip(&c.features) {
+            println!(
+                "{:>4} {:?}/{:?} -> {:?}/{:?} {:.2} | up {:?} lo {:?} ex {:.2}",
+                t.id,
+                t.status,
+                t.zone,
+                r.status,
+                r.zone,
+                r.score,
+                f.remaining_upper,
+                f.remaining_lower,
+                f.excess_peak
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Faults and zones of every scenario, both palettes, both polarities, with
+/// the clear run withheld: the unsprayed reference comes from the baseline.
+#[test]
+fn without_clear_run_every_scenario_both_palettes() -> Result<(), Error> {
+    for (name, seed, pal, max_mistakes) in [
+        ("hadar-hot", 31, Palette::WhiteHot, 0),
+        ("hadar-hot", 32, Palette::BlackHot, 0),
+        ("hadar-cold", 33, Palette::WhiteHot, 0),
+        ("hadar-cold", 34, Palette::BlackHot, 0),
+        ("spinner-cold", 35, Palette::BlackHot, 0),
+        ("spinner-hot", 36, Palette::WhiteHot, 0),
+        ("clean", 37, Palette::WhiteHot, 0),
+    ] {
+        let len = Scenario::by_name(name).expect("scenario").default_length_ft;
+        let sim = simulate(name, seed, len, pal);
+        let (fx, c) = classify_sim_with(&sim, pal, false)?;
+        assert!(fx.is_fallback());
+        assert_eq!(
+            fx.polarity.polarity,
+            sim.scene.spray_polarity(),
+            "{name} {pal:?}"
+        );
+        assert!(
+            c.warnings.iter().any(|w| w.starts_with("no clear run")),
+            "{:?}",
+            c.warnings
+        );
+        let m = mistakes(&sim, &c);
+        assert!(
+            m.len() <= max_mistakes,
+            "{name} seed {seed} {pal:?}: {m:#?}"
+        );
+        assert_eq!(c.emitters.len(), sim.emitters.len());
+    }
+    Ok(())
+}
+
+/// With the clear run withheld the scores are pulled toward 0.5 and the
+/// polarity confidence is lower than with it, for the same panoramas.
+#[test]
+fn without_clear_run_scores_and_confidence_are_lower() -> Result<(), Error> {
+    let sim = simulate("hadar-hot", 3, 78.0, Palette::WhiteHot);
+    let (fx_c, c_c) = classify_sim_with(&sim, Palette::WhiteHot, true)?;
+    let (fx_n, c_n) = classify_sim_with(&sim, Palette::WhiteHot, false)?;
+    assert!(!fx_c.is_fallback() && fx_n.is_fallback());
+    assert!(fx_n.polarity.confidence < fx_c.polarity.confidence);
+    assert!(!c_c.warnings.iter().any(|w| w.starts_with("no clear run")));
+    for r in &c_n.emitters {
+        assert!(r.score <= 0.5 + 0.5 * FALLBACK_SCORE_SCALE + 1e-12, "{r:?}");
+    }
     Ok(())
 }
