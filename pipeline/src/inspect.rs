@@ -124,7 +124,19 @@ fn prepare_row(
         stitch_video(&path, &stitch_cfg, &cb)
             .map_err(|e| format!("{stage} video {}: {e}", video.display()))
     };
-    let insp = stitch(&row.inspection, "inspection")?;
+    // The three runs are stitched at the same time: each decode is one
+    // sequential stream, so running them side by side keeps both cores busy
+    // (peak memory is about three single stitches).
+    let (insp, (base, clear)) = rayon::join(
+        || stitch(&row.inspection, "inspection"),
+        || {
+            rayon::join(
+                || stitch(&row.baseline, "baseline"),
+                || row.clear.as_ref().map(|c| stitch(c, "clear")),
+            )
+        },
+    );
+    let insp = insp?;
     warnings.extend(
         insp.warnings
             .iter()
@@ -138,15 +150,15 @@ fn prepare_row(
         row.start_ft,
     )
     .map_err(|e| e.to_string())?;
-    let base = stitch(&row.baseline, "baseline")?;
+    let base = base?;
     warnings.extend(
         base.warnings
             .iter()
             .map(|w| format!("baseline stitch: {w}")),
     );
-    let clear = match &row.clear {
-        Some(c) => {
-            let r = stitch(c, "clear")?;
+    let clear = match clear {
+        Some(r) => {
+            let r = r?;
             warnings.extend(r.warnings.iter().map(|w| format!("clear stitch: {w}")));
             Some(r)
         }

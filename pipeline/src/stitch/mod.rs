@@ -256,6 +256,9 @@ impl StitchResult {
 const MIN_CHAIN_RESPONSE: f64 = 0.03;
 /// Largest plausible motion between consecutive frames, fraction of the width.
 const MAX_STEP_FRAC: f64 = 0.2;
+/// Motion is measured on every this many frames (and the last); frames in
+/// between are interpolated. Keep it a divisor of the default `candidate_every`.
+const MOTION_STRIDE: usize = 2;
 /// Spacing of the anchor frames of the chained motion, fraction of the width.
 const ANCHOR_STEP_FRAC: f64 = 0.08;
 /// Longest run of frames measured against one anchor (a hovering drone).
@@ -476,8 +479,10 @@ struct Decoded {
     factor: usize,
     sw: usize,
     sh: usize,
+    /// Presentation time of every decoded frame (its length is the frame count).
     times: Vec<f64>,
-    small: Vec<Vec<u8>>,
+    /// Small copies of the motion frames: every `MOTION_STRIDE`-th frame and the last.
+    small: Vec<(usize, Vec<u8>)>,
     small_flat: Vec<f32>,
     /// Full-resolution frames by index, sorted.
     full: Vec<(usize, Vec<u8>)>,
@@ -498,7 +503,8 @@ fn decode(
         let need = total as usize * frame_bytes;
         every = every.max(need.div_ceil(config.full_frame_budget_bytes.max(1)));
     }
-    let mut small = Vec::with_capacity(total as usize);
+    let mut small = Vec::with_capacity((total as usize).div_ceil(MOTION_STRIDE) + 1);
+    let mut last_small_src: Option<(usize, Vec<u8>)> = None;
     let mut times = Vec::with_capacity(total as usize);
     let mut flat = FlatField::new(sw, sh);
     let mut full: Vec<(usize, Vec<u8>)> = Vec::new();
@@ -511,9 +517,20 @@ fn decode(
     };
     let mut last: Option<(usize, Vec<u8>)> = None;
     while reader.next_frame_into(&mut frame)? {
-        let (s, _, _) = box_downsample(&frame.data, w, h, factor);
-        flat.add(&centred(&s));
-        small.push(s);
+        if frame.index.is_multiple_of(MOTION_STRIDE) {
+            let (s, _, _) = box_downsample(&frame.data, w, h, factor);
+            flat.add(&centred(&s));
+            small.push((frame.index, s));
+            last_small_src = None;
+        } else {
+            match &mut last_small_src {
+                Some((i, buf)) => {
+                    *i = frame.index;
+                    buf.copy_from_slice(&frame.data);
+                }
+                None => last_small_src = Some((frame.index, frame.data.clone())),
+            }
+        }
         times.push(frame.t_s);
         if frame.index.is_multiple_of(every) {
             full.push((frame.index, frame.data.clone()));
@@ -536,7 +553,13 @@ fn decode(
             progress(frame.index as u64 + 1, total);
         }
     }
-    progress(small.len() as u64, total.max(small.len() as u64));
+    if let Some((i, data)) = last_small_src {
+        // The last frame always gets its own motion estimate.
+        let (s, _, _) = box_downsample(&data, w, h, factor);
+        flat.add(&centred(&s));
+        small.push((i, s));
+    }
+    progress(times.len() as u64, total.max(times.len() as u64));
     if let Some(l) = last {
         // The last frame is always available at full resolution (coverage of the row's end).
         full.push(l);
@@ -574,15 +597,16 @@ fn median(v: &mut [f64]) -> f64 {
 /// against the anchor before it (each anchor against the previous anchor):
 /// the estimate errors no longer add up frame by frame.
 fn chained_motion(d: &Decoded, warnings: &mut Vec<String>) -> Result<Vec<[f64; 2]>, Error> {
-    let n = d.small.len();
-    let prep = |i: usize| -> Vec<f32> {
-        let mut s = centred(&d.small[i]);
+    let n = d.times.len();
+    let m = d.small.len(); // motion frames
+    let prep = |k: usize| -> Vec<f32> {
+        let mut s = centred(&d.small[k].1);
         for (v, f) in s.iter_mut().zip(&d.small_flat) {
             *v -= f;
         }
         s
     };
-    let prepped: Vec<Vec<f32>> = (0..n).into_par_iter().map(prep).collect();
+    let prepped: Vec<Vec<f32>> = (0..m).into_par_iter().map(prep).collect();
     let measure = |a: usize, b: usize, max_step: f64| -> Result<Option<[f64; 2]>, Error> {
         let s = phase_shift(&prepped[a], &prepped[b], d.sw, d.sh)?;
         let max_step = max_step * d.sw as f64;
@@ -591,18 +615,19 @@ fn chained_motion(d: &Decoded, warnings: &mut Vec<String>) -> Result<Vec<[f64; 2
         }
         Ok(Some([s.dx * d.factor as f64, s.dy * d.factor as f64]))
     };
-    // 1. Rough consecutive motion (weak estimates replaced by the local median).
-    let est: Vec<Option<[f64; 2]>> = (1..n)
+    // 1. Rough motion between consecutive motion frames (weak estimates
+    //    replaced by the local median).
+    let est: Vec<Option<[f64; 2]>> = (1..m)
         .into_par_iter()
-        .map(|i| measure(i - 1, i, MAX_STEP_FRAC))
+        .map(|k| measure(k - 1, k, MAX_STEP_FRAC))
         .collect::<Result<_, _>>()?;
-    let mut rough = vec![[0.0; 2]; n];
-    for i in 1..n {
-        rough[i] = match est[i - 1] {
-            Some(m) => m,
+    let mut rough = vec![[0.0; 2]; m];
+    for k in 1..m {
+        rough[k] = match est[k - 1] {
+            Some(v) => v,
             None => {
-                let lo = (i - 1).saturating_sub(MOTION_MEDIAN_HALF);
-                let hi = (i - 1 + MOTION_MEDIAN_HALF + 1).min(n - 1);
+                let lo = (k - 1).saturating_sub(MOTION_MEDIAN_HALF);
+                let hi = (k - 1 + MOTION_MEDIAN_HALF + 1).min(m - 1);
                 let good: Vec<[f64; 2]> = est[lo..hi].iter().flatten().copied().collect();
                 let mut xs: Vec<f64> = good.iter().map(|g| g[0]).collect();
                 let mut ys: Vec<f64> = good.iter().map(|g| g[1]).collect();
@@ -612,36 +637,37 @@ fn chained_motion(d: &Decoded, warnings: &mut Vec<String>) -> Result<Vec<[f64; 2
     }
     // 2. Anchors along the rough chain.
     let step_px = ANCHOR_STEP_FRAC * d.w as f64;
-    let mut anchor_of = vec![0usize; n]; // the anchor frame i is measured against
-    let mut anchors = vec![0usize];
+    let mut anchor_of = vec![0usize; m]; // the anchor motion frame k is measured against
+    let mut anchor = 0usize;
     let mut travel = [0.0f64; 2];
-    for i in 1..n {
-        let a = *anchors.last().unwrap_or(&0);
-        anchor_of[i] = a;
-        travel[0] += rough[i][0];
-        travel[1] += rough[i][1];
-        if travel[0].hypot(travel[1]) >= step_px || i - a >= ANCHOR_MAX_GAP {
-            anchors.push(i);
+    for k in 1..m {
+        anchor_of[k] = anchor;
+        travel[0] += rough[k][0];
+        travel[1] += rough[k][1];
+        if travel[0].hypot(travel[1]) >= step_px
+            || d.small[k].0 - d.small[anchor].0 >= ANCHOR_MAX_GAP
+        {
+            anchor = k;
             travel = [0.0; 2];
         }
     }
-    // 3. Every frame against its anchor.
-    let anchored: Vec<Option<[f64; 2]>> = (1..n)
+    // 3. Every motion frame against its anchor.
+    let anchored: Vec<Option<[f64; 2]>> = (1..m)
         .into_par_iter()
-        .map(|i| measure(anchor_of[i], i, MAX_ANCHORED_STEP_FRAC))
+        .map(|k| measure(anchor_of[k], k, MAX_ANCHORED_STEP_FRAC))
         .collect::<Result<_, _>>()?;
     // 4. Content positions: anchors chain on each other; frames hang off their anchor.
-    let mut content = vec![[0.0f64; 2]; n];
+    let mut content = vec![[0.0f64; 2]; m];
     let mut bad = 0usize;
-    for i in 1..n {
-        let a = anchor_of[i];
-        content[i] = match anchored[i - 1] {
-            Some(m) => [content[a][0] + m[0], content[a][1] + m[1]],
+    for k in 1..m {
+        let a = anchor_of[k];
+        content[k] = match anchored[k - 1] {
+            Some(v) => [content[a][0] + v[0], content[a][1] + v[1]],
             None => {
                 bad += 1;
                 [
-                    content[i - 1][0] + rough[i][0],
-                    content[i - 1][1] + rough[i][1],
+                    content[k - 1][0] + rough[k][0],
+                    content[k - 1][1] + rough[k][1],
                 ]
             }
         };
@@ -649,15 +675,24 @@ fn chained_motion(d: &Decoded, warnings: &mut Vec<String>) -> Result<Vec<[f64; 2
     if bad > 0 {
         warnings.push(format!(
             "{bad} of {} frame motion estimates were weak and replaced by the frame-to-frame motion",
-            n.saturating_sub(1)
+            m.saturating_sub(1)
         ));
+    }
+    // 5. Every frame: linear between the motion frames around it.
+    let mut all = vec![[0.0f64; 2]; n];
+    for k in 1..m {
+        let (i0, i1) = (d.small[k - 1].0, d.small[k].0);
+        for (i, p) in all.iter_mut().enumerate().take(i1 + 1).skip(i0) {
+            let t = (i - i0) as f64 / (i1 - i0) as f64;
+            *p = [
+                content[k - 1][0] + t * (content[k][0] - content[k - 1][0]),
+                content[k - 1][1] + t * (content[k][1] - content[k - 1][1]),
+            ];
+        }
     }
     let mut out = vec![[0.0; 2]; n];
     for i in 1..n {
-        out[i] = [
-            content[i][0] - content[i - 1][0],
-            content[i][1] - content[i - 1][1],
-        ];
+        out[i] = [all[i][0] - all[i - 1][0], all[i][1] - all[i - 1][1]];
     }
     Ok(out)
 }
@@ -764,7 +799,7 @@ fn stitch_decoded(
     warnings: &mut Vec<String>,
 ) -> Result<StitchResult, Error> {
     let (w, h) = (d.w, d.h);
-    let n = d.small.len();
+    let n = d.times.len();
     // 2. Chained motion -> chained placement c[i] (placement = -content motion).
     let motion = chained_motion(d, warnings)?;
     let mut chain = vec![[0.0f64; 2]; n];

@@ -35,6 +35,8 @@ struct Scored {
     max_err_px: f64,
     max_err_y_px: f64,
     grey_rms: f64,
+    /// Largest frame rotation found (the sweeps have none), degrees.
+    max_rotation_deg: f64,
 }
 
 /// Scores a stitch against the sweep truth: along-row placement after one
@@ -42,19 +44,32 @@ struct Scored {
 /// the scene seen through the first frame's AGC.
 fn score(res: &StitchResult, truth: &SweepTruth, scene: &Scene, cfg: &SweepConfig) -> Scored {
     let sign = if res.mirrored { -1.0 } else { 1.0 };
+    // The sweep moves without rotation, so every frame point moves as the
+    // corner does; the estimate is read at the frame centre, the pivot of its
+    // (small, noisy) rotation.
+    let c = (
+        (res.width as f64 - 1.0) / 2.0,
+        (res.height as f64 - 1.0) / 2.0,
+    );
     let tx: Vec<f64> = truth.corner_px.iter().map(|c| c[0]).collect();
     let ex: Vec<f64> = res
         .frames
         .iter()
-        .map(|f| sign * f.map(0.0, 0.0).unwrap()[0])
+        .map(|f| sign * f.map(c.0, c.1).unwrap()[0])
         .collect();
     let (scale, max_err_px) = fit_offset_scale(&tx, &ex);
     let ty: Vec<f64> = truth.corner_px.iter().map(|c| c[1]).collect();
     let ey: Vec<f64> = res
         .frames
         .iter()
-        .map(|f| f.map(0.0, 0.0).unwrap()[1])
+        .map(|f| f.map(c.0, c.1).unwrap()[1])
         .collect();
+    let max_rotation_deg = res
+        .frames
+        .iter()
+        .filter_map(|f| f.to_panorama)
+        .map(|h| h[3].atan2(h[4]).to_degrees().abs())
+        .fold(0.0, f64::max);
     let oy = ey.iter().zip(&ty).map(|(e, t)| e - t).sum::<f64>() / ty.len() as f64;
     let max_err_y_px = ey
         .iter()
@@ -93,6 +108,7 @@ fn score(res: &StitchResult, truth: &SweepTruth, scene: &Scene, cfg: &SweepConfi
         max_err_px,
         max_err_y_px,
         grey_rms: (se / n.max(1) as f64).sqrt(),
+        max_rotation_deg,
     }
 }
 
@@ -139,13 +155,19 @@ fn procedural_canopy_with_strong_agc_fpn_and_jitter() -> Result<(), Error> {
         ..SweepConfig::default()
     };
     let (res, s) = run(&scene, &cfg, Direction::Forward)?;
+    eprintln!(
+        "procedural canopy: scale {:.4}, max {:.2} px, vertical {:.2} px, grey RMS {:.2}, rotation max {:.3} deg",
+        s.scale, s.max_err_px, s.max_err_y_px, s.grey_rms, s.max_rotation_deg
+    );
     assert_eq!(res.frames.len(), cfg.frames);
     assert!(
         res.frames.iter().all(|f| f.to_panorama.is_some()),
         "every frame placed"
     );
     assert!(!res.mirrored);
-    // Measured: scale 0.9997, max 1.2 px (0.06 ft), vertical 0.9 px, grey RMS 5.3.
+    // Measured: scale 0.9997, max 1.2 px (0.06 ft), vertical 0.9 px, grey RMS 5.3 (translation model);
+    // with rotation and motion on every 2nd frame: scale 0.9992, max 1.07 px, vertical 0.72 px,
+    // grey RMS 5.4, largest rotation 0.10 deg.
     assert!(
         (s.scale - 1.0).abs() < MAX_SCALE_ERR / 2.0,
         "scale {}",
@@ -160,6 +182,12 @@ fn procedural_canopy_with_strong_agc_fpn_and_jitter() -> Result<(), Error> {
         s.max_err_y_px < 2.0,
         "max vertical error {} px",
         s.max_err_y_px
+    );
+    // No rotation in the sweep: the rotation estimate's noise stays small.
+    assert!(
+        s.max_rotation_deg < 0.2,
+        "rotation {} deg",
+        s.max_rotation_deg
     );
     assert!(
         s.grey_rms < 7.0,
