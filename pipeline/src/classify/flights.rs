@@ -119,15 +119,44 @@ pub(crate) fn evaluate_flight(dir: &Path, drop_clear: bool) -> Result<(Evaluatio
         Ok(fx) => {
             let polarity = fx.polarity.polarity;
             match classify_row(&input, &fx, polarity, &ClassifierConfig::default()) {
-                Ok(c) => (
-                    ReportRow {
-                        id: row.id.clone(),
-                        panorama: None,
-                        emitters: c.emitters,
-                        warnings: c.warnings,
-                    },
-                    polarity,
-                ),
+                Ok(c) => {
+                    if std::env::var("ORCHARD_GUSHER_STATS").is_ok() {
+                        let mut pk: Vec<f64> = c.features.iter().map(|f| f.excess_peak).collect();
+                        let typical = super::filters::median(&mut pk).unwrap_or(0.0);
+                        for (t, f) in truth.rows[0].emitters.iter().zip(&c.features) {
+                            println!(
+                                "GS {} {} {:?} {:.3} {:.3}",
+                                dir.display(),
+                                t.id,
+                                t.status,
+                                f.excess_peak,
+                                f.excess_peak / typical.max(1e-9)
+                            );
+                        }
+                    }
+                    if std::env::var("ORCHARD_VERBOSE").is_ok() {
+                        let truth_row = &truth.rows[0];
+                        for ((t, r), f) in
+                            truth_row.emitters.iter().zip(&c.emitters).zip(&c.features)
+                        {
+                            if t.status != r.status
+                                || t.zone != r.zone
+                                || std::env::var("ORCHARD_ALL").is_ok()
+                            {
+                                println!("  {} {f:?}", t.id);
+                            }
+                        }
+                    }
+                    (
+                        ReportRow {
+                            id: row.id.clone(),
+                            panorama: None,
+                            emitters: c.emitters,
+                            warnings: c.warnings,
+                        },
+                        polarity,
+                    )
+                }
                 Err(e) => (failed(&row.id, e), polarity),
             }
         }
@@ -177,8 +206,14 @@ fn rendered_flights_without_clear_run() -> Result<(), Error> {
         } else {
             Vec::new()
         };
+        let corr = report.rows[0]
+            .warnings
+            .iter()
+            .find_map(|w| w.split("pattern correlation ").nth(1))
+            .map(|t| t.chars().take(4).collect::<String>())
+            .unwrap_or_default();
         println!(
-            "{d}: F1 {:.2} polarity {} failed {:?} clean alarms {} {mistakes:?}",
+            "{d}: F1 {:.2} polarity {} failed {:?} clean alarms {} corr {corr} {mistakes:?}",
             e.any_fault.f1, e.polarity_correct, e.failed_rows, e.clean_row_false_alarms
         );
         // Every row of a flight without a clear run says so.

@@ -633,7 +633,12 @@ pub fn classify_row(
     if !band_ok {
         return Err(bad(
             input.id,
-            "the baseline shows no spray effect against the clear run (is the polarity or the clear run wrong?)",
+            if effects.is_fallback() {
+                "no clear run, and the baseline shows no spray effect against its estimated \
+                 unsprayed canopy (is the polarity wrong, or was the baseline not sprayed?)"
+            } else {
+                "the baseline shows no spray effect against the clear run (is the polarity or the clear run wrong?)"
+            },
         ));
     }
     // Largest contiguous run of rows above the threshold.

@@ -30,6 +30,9 @@ const COMB_SEARCH_FT: f64 = 1.5;
 const COMB_STEP_FT: f64 = 0.1;
 /// Relative scale errors of the stitch searched for the comb (± this, in steps of a tenth).
 const COMB_SCALE_RANGE: f64 = 0.03;
+/// Below this correlation with the emitter comb the baseline shows no wetting
+/// pattern to fit (sprayed rows rendered or simulated: 0.87 and more).
+const MIN_COMB_CORRELATION: f64 = 0.5;
 /// Fewest usable columns for one panorama row's fit.
 const MIN_ROW_POINTS: usize = 30;
 /// Half height of the running median that smooths the per-row levels, feet.
@@ -149,7 +152,7 @@ pub(crate) fn dry_reference(
         }
     }
     let (comb_correlation, units_px) = best;
-    if comb_correlation == 0.0 {
+    if comb_correlation.abs() < MIN_COMB_CORRELATION {
         return None;
     }
     let p: Vec<f64> = cols

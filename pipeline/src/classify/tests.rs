@@ -337,3 +337,67 @@ fn without_clear_run_scores_and_confidence_are_lower() -> Result<(), Error> {
     }
     Ok(())
 }
+
+/// Without a clear run and without any unsprayed canopy beyond the row's
+/// outer emitters in view (panoramas cropped half a spacing beyond them), the
+/// unsprayed level still follows from the wetting modulation between the
+/// emitters.
+#[test]
+fn without_clear_run_from_the_modulation_alone() -> Result<(), Error> {
+    for (name, seed, pal) in [
+        ("hadar-hot", 41, Palette::WhiteHot),
+        ("hadar-cold", 42, Palette::BlackHot),
+        ("spinner-hot", 43, Palette::BlackHot),
+        ("spinner-cold", 44, Palette::WhiteHot),
+    ] {
+        let len = Scenario::by_name(name).expect("scenario").default_length_ft;
+        let mut sim = simulate(name, seed, len, pal);
+        let g = ZoneGeometry::of(sim.scene.emitter_kind);
+        let first = sim.emitters[0].position_ft;
+        let last = sim.emitters[sim.emitters.len() - 1].position_ft;
+        let col = |ft: f64| (sim.x0_px + ft / FT_PER_PX).round() as usize;
+        let (a, b) = (
+            col(first - 0.5 * g.spacing_ft),
+            col(last + 0.5 * g.spacing_ft),
+        );
+        let crop = |p: &Array2<f32>| p.slice(ndarray::s![.., a..b]).to_owned();
+        sim.inspection = crop(&sim.inspection);
+        sim.baseline = crop(&sim.baseline);
+        sim.clear = crop(&sim.clear);
+        sim.x0_px -= a as f64;
+        let (fx, c) = classify_sim_with(&sim, pal, false)?;
+        assert_eq!(fx.polarity.polarity, sim.scene.spray_polarity(), "{name}");
+        let m = mistakes(&sim, &c);
+        assert!(m.is_empty(), "{name} seed {seed} {pal:?}: {m:#?}");
+    }
+    Ok(())
+}
+
+/// A "baseline" that was never sprayed (the clear run passed as baseline) has
+/// no wetting pattern: without a clear run the row is refused with one clear
+/// message instead of inventing faults.
+#[test]
+fn without_clear_run_an_unsprayed_baseline_is_refused() {
+    let sim = simulate("hadar-hot", 45, 40.0, Palette::WhiteHot);
+    let input = RowInput {
+        id: "A",
+        kind: sim.scene.emitter_kind,
+        emitters: &sim.emitters,
+        inspection: sim.inspection.view(),
+        baseline: sim.clear.view(),
+        clear: None,
+        ft_per_px: FT_PER_PX,
+        x0_px: sim.x0_px,
+        palette: Palette::WhiteHot,
+    };
+    let result = row_effects(&input).and_then(|fx| {
+        classify_row(
+            &input,
+            &fx,
+            fx.polarity.polarity,
+            &ClassifierConfig::default(),
+        )
+    });
+    let err = result.expect_err("an unsprayed baseline must not classify");
+    assert!(err.to_string().contains("no clear run"), "{err}");
+}
