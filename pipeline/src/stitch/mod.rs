@@ -259,6 +259,9 @@ const MAX_STEP_FRAC: f64 = 0.2;
 /// Motion is measured on every this many frames (and the last); frames in
 /// between are interpolated. Keep it a divisor of the default `candidate_every`.
 const MOTION_STRIDE: usize = 2;
+/// The rough motion that picks the anchors is measured between every this
+/// many motion frames.
+const ROUGH_STRIDE: usize = 4;
 /// Spacing of the anchor frames of the chained motion, fraction of the width.
 const ANCHOR_STEP_FRAC: f64 = 0.08;
 /// Longest run of frames measured against one anchor (a hovering drone).
@@ -615,25 +618,48 @@ fn chained_motion(d: &Decoded, warnings: &mut Vec<String>) -> Result<Vec<[f64; 2
         }
         Ok(Some([s.dx * d.factor as f64, s.dy * d.factor as f64]))
     };
-    // 1. Rough motion between consecutive motion frames (weak estimates
-    //    replaced by the local median).
-    let est: Vec<Option<[f64; 2]>> = (1..m)
+    // 1. Rough motion between every `ROUGH_STRIDE`-th motion frame (weak
+    //    estimates replaced by the local median), spread evenly over the
+    //    motion frames in between: it only picks the anchors and fills in for
+    //    a weak anchored estimate.
+    let samples: Vec<usize> = (0..m)
+        .step_by(ROUGH_STRIDE)
+        .chain((m > 1 && (m - 1) % ROUGH_STRIDE != 0).then_some(m - 1))
+        .collect();
+    let est: Vec<Option<[f64; 2]>> = (1..samples.len())
         .into_par_iter()
-        .map(|k| measure(k - 1, k, MAX_STEP_FRAC))
+        .map(|j| measure(samples[j - 1], samples[j], MAX_STEP_FRAC))
         .collect::<Result<_, _>>()?;
+    let ns = samples.len();
+    // Motion per motion frame of each sample span.
+    let per: Vec<Option<[f64; 2]>> = est
+        .iter()
+        .enumerate()
+        .map(|(j, e)| {
+            let span = (samples[j + 1] - samples[j]) as f64;
+            e.map(|v| [v[0] / span, v[1] / span])
+        })
+        .collect();
     let mut rough = vec![[0.0; 2]; m];
-    for k in 1..m {
-        rough[k] = match est[k - 1] {
+    for j in 1..ns {
+        let v = match per[j - 1] {
             Some(v) => v,
             None => {
-                let lo = (k - 1).saturating_sub(MOTION_MEDIAN_HALF);
-                let hi = (k - 1 + MOTION_MEDIAN_HALF + 1).min(m - 1);
-                let good: Vec<[f64; 2]> = est[lo..hi].iter().flatten().copied().collect();
+                let lo = (j - 1).saturating_sub(MOTION_MEDIAN_HALF);
+                let hi = (j - 1 + MOTION_MEDIAN_HALF + 1).min(ns - 1);
+                let good: Vec<[f64; 2]> = per[lo..hi].iter().flatten().copied().collect();
                 let mut xs: Vec<f64> = good.iter().map(|g| g[0]).collect();
                 let mut ys: Vec<f64> = good.iter().map(|g| g[1]).collect();
                 [median(&mut xs), median(&mut ys)]
             }
         };
+        for r in rough
+            .iter_mut()
+            .take(samples[j] + 1)
+            .skip(samples[j - 1] + 1)
+        {
+            *r = v;
+        }
     }
     // 2. Anchors along the rough chain.
     let step_px = ANCHOR_STEP_FRAC * d.w as f64;
