@@ -624,7 +624,7 @@ fn chained_motion(d: &Decoded, warnings: &mut Vec<String>) -> Result<Vec<[f64; 2
     //    a weak anchored estimate.
     let samples: Vec<usize> = (0..m)
         .step_by(ROUGH_STRIDE)
-        .chain((m > 1 && (m - 1) % ROUGH_STRIDE != 0).then_some(m - 1))
+        .chain((m > 1 && !(m - 1).is_multiple_of(ROUGH_STRIDE)).then_some(m - 1))
         .collect();
     let est: Vec<Option<[f64; 2]>> = (1..samples.len())
         .into_par_iter()
