@@ -2,45 +2,57 @@
 //! transform of every frame out.
 //!
 //! # Method
-//! 1. **Streaming decode** ([`crate::video::FrameReader`]). Every frame is kept
-//!    only as a small box-downsampled copy (about 112 px wide); every
-//!    `candidate_every`-th frame is also kept at full resolution (within a
-//!    memory budget). The run's flat field is accumulated on the fly.
-//! 2. **Chained motion**: sub-pixel phase correlation between consecutive small
-//!    frames after subtracting the flat field (fixed-pattern noise would
-//!    otherwise pull every estimate to zero). Phase correlation ignores the
-//!    AGC's global gain and offset. Bad links (low peak, implausible jump) are
-//!    replaced by the local median motion (the motion model: mostly a steady
-//!    along-row translation).
+//! 1. **Streaming decode** ([`crate::video::FrameReader`]). Every 2nd frame
+//!    (and the last) is kept as a small box-downsampled copy (about 112 px
+//!    wide); every `candidate_every`-th frame is also kept at full resolution
+//!    (within a memory budget). The run's flat field is accumulated on the fly.
+//! 2. **Chained motion**: sub-pixel phase correlation of the small frames after
+//!    subtracting the flat field (fixed-pattern noise would otherwise pull
+//!    every estimate to zero); phase correlation ignores the AGC's global gain
+//!    and offset. A rough pass between every 8th frame picks *anchor* frames
+//!    about 0.08 widths apart, and every small frame is measured against the
+//!    anchor before it (anchors against each other), so the bias of tiny
+//!    sub-pixel shifts does not add up frame by frame; weak estimates fall back
+//!    to the rough motion (the motion model: a steady along-row translation);
+//!    frames without a small copy are interpolated.
 //! 3. **Keyframes** are chosen among the full-resolution frames every
 //!    `keyframe_step_frac` of the frame width of chained motion. Each keyframe is
 //!    linked to the next `link_span` keyframes (adjacent and non-adjacent
 //!    links) by full-resolution phase correlation on the predicted overlap;
-//!    links that disagree with the prediction are rejected. With
-//!    [`StitchConfig::feature_links`] each link is also measured by ORB
-//!    features on the contrast-stretched keyframes and a RANSAC similarity
-//!    ([`features`]); the feature link is used when it agrees with phase
-//!    correlation (or phase correlation failed), phase correlation is the
-//!    fallback, and a disagreement is decided by inlier support against the
-//!    correlation peak ([`StitchResult::link_sources`] counts each case).
+//!    links that disagree with the prediction are rejected. The shifts of the
+//!    overlap's left/right and top/bottom halves give the link's in-plane
+//!    rotation. With [`StitchConfig::feature_links`] each link is also
+//!    measured by ORB features on the contrast-stretched keyframes and a
+//!    RANSAC similarity ([`features`]); the feature link is used when it
+//!    agrees with phase correlation (or phase correlation failed), phase
+//!    correlation is the fallback, and a disagreement is decided by inlier
+//!    support against the correlation peak ([`StitchResult::link_sources`]
+//!    counts each case).
 //! 4. **Global refinement**: least squares over the keyframe graph
-//!    ([`graph`]), one robust re-solve without links whose residual is large.
+//!    ([`graph`]) for the keyframe rotations (mean zero), then for the
+//!    positions (link shifts moved from the overlap centre to the frame
+//!    centres and turned by the roll), each with one robust re-solve without
+//!    links whose residual is large.
 //! 5. **Every frame** gets its transform: the chained motion between two
-//!    keyframes, corrected linearly to meet the refined keyframe positions.
+//!    keyframes, corrected linearly to meet the refined keyframe positions; the
+//!    rotation linear between keyframes.
 //! 6. **Gain compensation**: the AGC is modelled as an affine grey-level
 //!    change between overlapping frames, fitted on their overlap without
 //!    clipped pixels, chained from the first frame (the panorama's units are
 //!    the first frame's grey levels).
 //! 7. **Compositing** from a subset of frames (one every `composite_step_frac`
-//!    of the width): feathered weighted mean, after removing the along-row
-//!    fixed pattern ([`crate::preprocess::FlatField::along_row_pattern`]).
+//!    of the width), each rotated about its centre: feathered weighted mean,
+//!    after removing the along-row fixed pattern
+//!    ([`crate::preprocess::FlatField::along_row_pattern`]).
 //! 8. **Orientation**: panorama x grows with row position; when the canopy
 //!    runs the other way through the image the panorama is mirrored (and the
 //!    frame transforms with it).
 //!
-//! The motion model is a translation per frame (roll/yaw jitter of a gimbal
-//! camera is a fraction of a degree); `to_panorama` is written as a full 3x3
-//! homography so that a richer model can replace it without a format change.
+//! The frame model is a rotation about the frame centre plus a translation
+//! (gimbal roll of a degree turns the frame edge by ~3 px, which the
+//! registration between runs would otherwise see as misalignment);
+//! `to_panorama` is written as a full 3x3 homography so that a richer model
+//! can replace it without a format change.
 
 mod composite;
 pub mod features;
@@ -197,9 +209,10 @@ pub struct StitchResult {
     pub rejected_links: usize,
     /// How the keyframe links were measured (before the graph's outlier rejection).
     pub link_sources: LinkSources,
-    /// In-plane rotation of each feature fit: `(frame a, frame b, degrees of b
-    /// relative to a)`; empty without [`StitchConfig::feature_links`]. Measured
-    /// only: the frame transforms stay translations.
+    /// In-plane rotation measured on each keyframe link: `(frame a, frame b,
+    /// degrees of b relative to a)`, from the feature fit when the features
+    /// gave the link, else from the overlap halves' phase correlation. The
+    /// frame rotations in `frames` are solved from these.
     pub link_rotations_deg: Vec<(usize, usize, f64)>,
     /// Problems met (lost frames, rejected links, weak motion estimates).
     pub warnings: Vec<String>,
