@@ -113,6 +113,12 @@ const MIN_ZONE_EFFECT: f64 = 0.3;
 const FALLBACK_CONFIDENCE: f64 = 0.8;
 /// ... and by this when the wetting pattern and the canopy level disagree.
 const FALLBACK_DISAGREE_CONFIDENCE: f64 = 0.3;
+/// Without a clear run, pixels whose baseline effect is below minus this
+/// fraction of the row's typical effect are left out of the extra-water map.
+const FALLBACK_NOT_CANOPY: f32 = 0.3;
+/// Without a clear run a gusher's spot must show at least this inspection
+/// effect, as a fraction of the row's typical one.
+const FALLBACK_SPOT_MIN_WET: f32 = 0.8;
 /// Without a clear run the emitter scores are pulled toward 0.5 by this factor.
 const FALLBACK_SCORE_SCALE: f64 = 0.8;
 
@@ -880,6 +886,11 @@ pub fn classify_row(
     let r_spot = ((SPOT_SMOOTH_FT / fpp).round() as usize).max(1);
     let excess_s = box_mean(excess.view(), r_spot, r_spot);
     let difference = excess_s.mapv(|v| -v);
+    let search_map = if effects.is_fallback() {
+        fallback_spot_map(&excess_s, &nb_map, &ni_map, r_spot)
+    } else {
+        excess_s.clone()
+    };
     // Search rows: the canopy below its top (the hardware and supply line at
     // the top of a Spinner are wet in both runs) down to just above the ground.
     let (ey_a, ey_b) = (
@@ -900,7 +911,7 @@ pub fn classify_row(
         if xa < xb && ey_a < ey_b {
             for y in ey_a..ey_b {
                 for x in xa..xb {
-                    let v = f64::from(excess_s[(y, x)]);
+                    let v = f64::from(search_map[(y, x)]);
                     if v.is_finite() && v > pk {
                         pk = v;
                         pk_y = y as f64;
@@ -990,6 +1001,35 @@ pub fn classify_row(
         warnings,
         canopy_band_px: (band.top_px, band.bottom_px),
     })
+}
+
+/// The extra-water map searched for gushers when the row has no clear run.
+///
+/// Without a clear run the dry texture stays in both effect maps and cancels
+/// only as far as the two runs' spray contrasts agree, so two kinds of pixel
+/// are left out: those near pixels the baseline shows against the spray
+/// direction (lines, sunlit ground and trunks: no wet canopy), and those where
+/// the inspection is not clearly wet (a soaked spot is at water temperature;
+/// a residue of texture over dry canopy is not).
+fn fallback_spot_map(
+    excess_s: &Array2<f32>,
+    nb_map: &Array2<f32>,
+    ni_map: &Array2<f32>,
+    r_spot: usize,
+) -> Array2<f32> {
+    let not_canopy = nb_map.mapv(|b| if b < -FALLBACK_NOT_CANOPY { 1.0 } else { 0.0 });
+    let near_not_canopy = box_mean(not_canopy.view(), r_spot, r_spot);
+    let wet_i = box_mean(ni_map.view(), r_spot, r_spot);
+    let mut out = excess_s.clone();
+    Zip::from(&mut out)
+        .and(&near_not_canopy)
+        .and(&wet_i)
+        .for_each(|e, &n, &wi| {
+            if n > 0.0 || wi.is_nan() || wi < FALLBACK_SPOT_MIN_WET {
+                *e = f32::NAN;
+            }
+        });
+    out
 }
 
 /// Largest local shift searched between the runs, pixels.
