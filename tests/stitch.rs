@@ -60,7 +60,8 @@ fn writes_panorama_png_tiff_and_frames_json() {
     // 240 frames at 1.5 px/frame: the first and last frame centres are ~358 px apart.
     let x = |f: &serde_json::Value| {
         let h = f["to_panorama"].as_array().unwrap();
-        h[0].as_f64().unwrap() * 167.5 + h[2].as_f64().unwrap()
+        // The frame centre (167.5, 127.5) through the affine part of the matrix.
+        h[0].as_f64().unwrap() * 167.5 + h[1].as_f64().unwrap() * 127.5 + h[2].as_f64().unwrap()
     };
     let travel = x(&list[239]) - x(&list[0]);
     assert!((travel - 239.0 * 1.5).abs() < 25.0, "travel {travel}");
