@@ -2,11 +2,14 @@
 //! needs flights rendered by `orchard dataset render`, see
 //! `pipeline/README.md`, "No clear run").
 //!
-//! `ORCHARD_FLIGHTS` lists flight folders (whitespace separated); each is
-//! stitched and registered once (the registered panoramas are cached as
-//! `cache-*.tif` next to the flight), then classified exactly as
-//! `orchard inspect` does, scored with [`crate::eval::evaluate`] and the
-//! figures printed per scenario and pooled.
+//! `ORCHARD_FLIGHTS` lists flight folders (whitespace separated); each goes
+//! through [`crate::inspect::inspect_manifest`] (what `orchard inspect`
+//! runs), is scored with [`crate::eval::evaluate`], and the figures are
+//! printed per scenario and pooled. Every row of a flight without a clear run
+//! must carry the "no clear run" warning. For tuning, `ORCHARD_CACHED=1`
+//! stitches and registers each flight once (cached as `cache-*.tif` next to
+//! it) and re-runs only the classifier; `ORCHARD_DROP_CLEAR=1` (cached mode)
+//! withholds a flight's clear run; `ORCHARD_VERBOSE=1` prints the mistakes.
 
 use std::path::Path;
 
@@ -180,6 +183,18 @@ fn failed(id: &str, e: Error) -> ReportRow {
     }
 }
 
+/// The flight in `dir` through [`crate::inspect::inspect_manifest`] (the
+/// `orchard inspect` path, no cache), scored.
+fn evaluate_flight_inspect(dir: &Path) -> Result<(Evaluation, Report), Error> {
+    let truth = Truth::load(&dir.join("truth.json")).map_err(Error::Format)?;
+    let out = crate::inspect::inspect_manifest(
+        &dir.join("flight.toml"),
+        &crate::inspect::InspectConfig::default(),
+        &|_| {},
+    )?;
+    Ok((evaluate(&truth, &out.report), out.report))
+}
+
 #[test]
 #[ignore = "needs rendered flights in ORCHARD_FLIGHTS (see pipeline/README.md, No clear run)"]
 fn rendered_flights_without_clear_run() -> Result<(), Error> {
@@ -188,7 +203,11 @@ fn rendered_flights_without_clear_run() -> Result<(), Error> {
     let verbose = std::env::var("ORCHARD_VERBOSE").is_ok();
     let mut by_scenario: std::collections::BTreeMap<String, Vec<Evaluation>> = Default::default();
     for d in dirs.split_whitespace() {
-        let (e, report) = evaluate_flight(Path::new(d), drop_clear)?;
+        let (e, report) = if std::env::var("ORCHARD_CACHED").is_ok() || drop_clear {
+            evaluate_flight(Path::new(d), drop_clear)?
+        } else {
+            evaluate_flight_inspect(Path::new(d))?
+        };
         let mistakes: Vec<String> = if verbose {
             let truth = Truth::load(&Path::new(d).join("truth.json")).map_err(Error::Format)?;
             truth.rows[0]
