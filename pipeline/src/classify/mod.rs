@@ -30,6 +30,19 @@
 //!    a quarter to three quarters); both zones faulty is `whole`. At most one
 //!    fault per manifold. `score` is a logistic of the margin to the decision
 //!    boundary.
+//!
+//! # No clear run
+//! A row flown without the clear pass gets its unsprayed reference from the
+//! baseline itself: at each height the baseline is fitted as the unsprayed
+//! level plus a multiple of the summed along-row wetting profiles of the row's
+//! emitters ([`ZoneGeometry`]: strongest in front of a unit, a third of that
+//! half-way between units, nothing beyond the outer units' reach). That level
+//! stands in for the mapped clear run; the inspection is mapped into the
+//! baseline's units on sky and ground. The rest is as above, except that a
+//! gusher's spot must be clearly wet in the inspection and away from pixels
+//! the baseline shows against the spray direction (the dry texture is no
+//! longer subtracted). Such rows carry a "no clear run" warning, emitter
+//! scores are pulled toward 0.5 and the polarity confidence is lowered.
 
 mod filters;
 mod noclear;
@@ -371,9 +384,16 @@ fn water_sign(polarity: SprayPolarity, palette: Palette) -> f32 {
 
 /// Normalises the runs of a row against its clear run and reads the row's spray polarity.
 ///
+/// Without a clear run (`input.clear` is `None`) the unsprayed canopy level of
+/// every panorama row is fitted from the baseline's along-row wetting pattern
+/// instead (see the module docs, "No clear run"); the result then says so
+/// ([`RowEffects::is_fallback`], a warning starting "no clear run") and carries
+/// a lower polarity confidence.
+///
 /// # Errors
-/// [`Error::BadPanoramas`] when the panoramas differ in size, the clear run is
-/// missing, or the runs cannot be normalised (too little overlap, no sky/ground contrast).
+/// [`Error::BadPanoramas`] when the panoramas differ in size, the runs cannot
+/// be normalised (too little overlap, no sky/ground contrast), or, without a
+/// clear run, the baseline shows no wetting pattern along the row.
 pub fn row_effects(input: &RowInput<'_>) -> Result<RowEffects, Error> {
     let dim = input.inspection.dim();
     if input.baseline.dim() != dim || input.clear.is_some_and(|c| c.dim() != dim) {
