@@ -17,6 +17,7 @@ use orchard_datasets::formats::Manifest;
 use orchard_pipeline::eval::evaluate;
 use orchard_pipeline::inspect::{InspectConfig, inspect_manifest};
 use orchard_pipeline::video::count_frames;
+use rayon::prelude::*;
 
 type BoxResult<T> = Result<T, Box<dyn std::error::Error>>;
 
@@ -86,9 +87,21 @@ fn main() -> BoxResult<()> {
         decode_s = decode_s.min(t.elapsed().as_secs_f64());
     }
     println!(
-        "decode only        {decode_s:7.2} s  ({frames} frames, {:.0} frames/s)",
+        "decode only        {decode_s:7.2} s  ({frames} frames, {:.0} frames/s, the videos in turn)",
         frames as f64 / decode_s
     );
+    // The videos decoded side by side, as `inspect` stitches them.
+    let mut decode_par_s = f64::MAX;
+    for _ in 0..REPEATS {
+        let t = Instant::now();
+        let counts: Vec<usize> = videos
+            .par_iter()
+            .map(|v| count_frames(v))
+            .collect::<Result<_, _>>()?;
+        debug_assert_eq!(counts.iter().sum::<usize>(), frames);
+        decode_par_s = decode_par_s.min(t.elapsed().as_secs_f64());
+    }
+    println!("decode side by side {decode_par_s:6.2} s");
 
     let mut inspect_s = f64::MAX;
     let mut out = None;
@@ -99,8 +112,9 @@ fn main() -> BoxResult<()> {
         out = Some(o);
     }
     println!(
-        "orchard inspect    {inspect_s:7.2} s  ({:.1} x decode-only)",
-        inspect_s / decode_s
+        "orchard inspect    {inspect_s:7.2} s  ({:.2} x decode-only in turn, {:.2} x side by side; report files not written)",
+        inspect_s / decode_s,
+        inspect_s / decode_par_s
     );
     if let Some(o) = out {
         let truth = manifest_path.with_file_name("truth.json");

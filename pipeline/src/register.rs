@@ -8,14 +8,18 @@
 //!    previous tile (so a scale difference between flights, which grows along
 //!    the row, is followed).
 //! 2. **Global model**, fitted robustly to the coarse shifts: `x_m = x_f * (1 + scale) + shift_x`,
-//!    `y_m = y_f + shift_y + tilt * x_f` (flights differ by a standoff change and an offset of feet).
+//!    `y_m = y_f + shift_y + tilt * x_f` (flights differ by a standoff change and an offset of feet),
+//!    plus an **along-row profile**: the coarse track's departures from that
+//!    line, median-filtered and linear between the coarse tiles (two flights'
+//!    vertical placement drifts apart by several pixels along a 300 ft row).
 //! 3. **Local refinement**: a grid of small tiles, each phase-correlated at the
-//!    global prediction; outliers (weak peak, large jump, poorly covered tile)
+//!    global + profile prediction; outliers (weak peak, large jump, poorly covered tile)
 //!    are dropped, the rest median-filtered into a displacement field (canopy
 //!    sway, jitter the stitcher left in).
 //! 4. **Residual**: the resampled moving panorama is correlated with the fixed
 //!    one again on a grid offset by half a tile; the median and 95th percentile
-//!    of those shifts are the reported misalignment.
+//!    of those shifts (every tile with a clear peak, however large its shift)
+//!    are the reported misalignment.
 //! 5. **Grey levels**: each run's AGC leaves its own grey scale; [`Registration::grey`]
 //!    is a robust affine fit from the moving run's units to the fixed run's,
 //!    over every pixel both cover. [`Registration::resample`] does not apply it,
@@ -125,6 +129,37 @@ impl DisplacementField {
     }
 }
 
+/// A correction to the global model that varies along the row only: the
+/// coarse track's departures from the global line (runs drift apart vertically
+/// by several pixels over a row as the two flights' altitude and the stitches'
+/// vertical placement wander), median-filtered, linear between the coarse tiles.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct AlongRowProfile {
+    /// `(fixed x, [dx, dy])` at the coarse tile centres, x increasing.
+    pub nodes: Vec<(f64, [f64; 2])>,
+}
+
+impl AlongRowProfile {
+    /// Correction at fixed column `x` (held constant beyond the first and last node).
+    pub fn at(&self, x: f64) -> [f64; 2] {
+        let n = &self.nodes;
+        match n.len() {
+            0 => [0.0, 0.0],
+            _ if x <= n[0].0 => n[0].1,
+            _ if x >= n[n.len() - 1].0 => n[n.len() - 1].1,
+            _ => {
+                let k = n.partition_point(|p| p.0 <= x).clamp(1, n.len() - 1);
+                let (a, b) = (n[k - 1], n[k]);
+                let t = (x - a.0) / (b.0 - a.0).max(1e-9);
+                [
+                    a.1[0] + t * (b.1[0] - a.1[0]),
+                    a.1[1] + t * (b.1[1] - a.1[1]),
+                ]
+            }
+        }
+    }
+}
+
 /// The result of [`register`]: maps the fixed panorama's pixels into the moving one.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Registration {
@@ -132,7 +167,9 @@ pub struct Registration {
     pub fixed_size: [usize; 2],
     /// The global model.
     pub global: GlobalModel,
-    /// The local refinement on top of the global model.
+    /// The along-row correction on top of the global model.
+    pub profile: AlongRowProfile,
+    /// The local refinement on top of the global model and the profile.
     pub field: DisplacementField,
     /// Grey map from the moving panorama's units to the fixed one's.
     pub grey: GreyMap,
@@ -151,9 +188,14 @@ pub struct Registration {
 impl Registration {
     /// Moving-panorama coordinates of fixed pixel `(x, y)`.
     pub fn map(&self, x: f64, y: f64) -> [f64; 2] {
-        let g = self.global.map(x, y);
+        let g = self.coarse_map(x, y);
         let d = self.field.at(x, y);
         [g[0] + d[0], g[1] + d[1]]
+    }
+
+    /// The global model plus the along-row profile (no local refinement).
+    fn coarse_map(&self, x: f64, y: f64) -> [f64; 2] {
+        coarse_map(&self.global, &self.profile, x, y)
     }
 
     /// The moving panorama resampled into the fixed one's frame (bilinear; NaN
@@ -375,8 +417,10 @@ pub fn register(
                 .into(),
         });
     }
-    // 2. Global model by robust least squares.
+    // 2. Global model by robust least squares, and the coarse track's
+    //    departures from it along the row.
     let global = fit_global(&coarse);
+    let profile = along_row_profile(&coarse, &global);
     // 3. Local refinement grid.
     // Tiles and tolerances are set for 336x256 cameras (panoramas ~300 px
     // high); a 640x512 camera sees the same canopy with twice the pixels.
@@ -396,7 +440,7 @@ pub fn register(
         .map(|&(i, j)| -> Result<Option<[f64; 2]>, Error> {
             let (fx, fy) = ((i * step) as f64, (j * step) as f64);
             let c = (fx + tw as f64 / 2.0, fy + tw as f64 / 2.0);
-            let g = global.map(c.0, c.1);
+            let g = coarse_map(&global, &profile, c.0, c.1);
             let (mx, my) = (
                 (g[0] - tw as f64 / 2.0).round(),
                 (g[1] - tw as f64 / 2.0).round(),
@@ -416,9 +460,11 @@ pub fn register(
             else {
                 return Ok(None);
             };
-            // s maps the tile corner; the local correction is relative to the global model at the corner.
-            let gc = global.map(fx, fy);
-            let d = [fx + s[0] - gc[0], fy + s[1] - gc[1]];
+            // s is the tile's displacement (one shift for the whole tile, i.e.
+            // at its centre); the local correction is relative to the coarse
+            // map at the centre, where the field node sits.
+            let gc = coarse_map(&global, &profile, c.0, c.1);
+            let d = [c.0 + s[0] - gc[0], c.1 + s[1] - gc[1]];
             if d[0].hypot(d[1]) > max_local_px {
                 return Ok(None);
             }
@@ -443,6 +489,7 @@ pub fn register(
     let mut reg = Registration {
         fixed_size: [fixed.width, fixed.height],
         global,
+        profile,
         field,
         grey: GreyMap::IDENTITY,
         residual_median_px: 0.0,
@@ -475,8 +522,9 @@ pub fn register(
                 1,
                 config.min_tile_coverage,
             )?
-            .map(|(s, _)| s[0].hypot(s[1]))
-            .filter(|r| *r <= max_local_px))
+            // Every matched tile counts, also a large miss the local
+            // refinement could not correct.
+            .map(|(s, _)| s[0].hypot(s[1])))
         })
         .collect::<Result<Vec<_>, _>>()?
         .into_iter()
@@ -503,6 +551,39 @@ pub fn register(
     }
     reg.warnings = warnings;
     Ok(reg)
+}
+
+/// The global model plus the along-row profile at fixed `(x, y)`.
+fn coarse_map(global: &GlobalModel, profile: &AlongRowProfile, x: f64, y: f64) -> [f64; 2] {
+    let g = global.map(x, y);
+    let p = profile.at(x);
+    [g[0] + p[0], g[1] + p[1]]
+}
+
+/// The coarse shifts minus the global model, median of each tile and its two
+/// neighbours (one bad coarse tile inside the row does not bend the profile;
+/// the end tiles are taken as measured).
+fn along_row_profile(coarse: &[(f64, [f64; 2], f64)], global: &GlobalModel) -> AlongRowProfile {
+    let dev: Vec<(f64, [f64; 2])> = coarse
+        .iter()
+        .map(|&(x, s, _)| {
+            // The global model's shift at this column (its tilt depends on x only).
+            let g = global.map(x, 0.0);
+            (x, [s[0] - (g[0] - x), s[1] - g[1]])
+        })
+        .collect();
+    let nodes = (0..dev.len())
+        .map(|k| {
+            if k == 0 || k + 1 == dev.len() {
+                return dev[k];
+            }
+            let (lo, hi) = (k - 1, k + 2);
+            let mut xs: Vec<f64> = dev[lo..hi].iter().map(|d| d.1[0]).collect();
+            let mut ys: Vec<f64> = dev[lo..hi].iter().map(|d| d.1[1]).collect();
+            (dev[k].0, [median(&mut xs), median(&mut ys)])
+        })
+        .collect();
+    AlongRowProfile { nodes }
 }
 
 fn fit_global(coarse: &[(f64, [f64; 2], f64)]) -> GlobalModel {
