@@ -96,7 +96,7 @@ fn main() -> BoxResult<()> {
         let t = Instant::now();
         let counts: Vec<usize> = videos
             .par_iter()
-            .map(|v| count_frames(v))
+            .map(count_frames)
             .collect::<Result<_, _>>()?;
         debug_assert_eq!(counts.iter().sum::<usize>(), frames);
         decode_par_s = decode_par_s.min(t.elapsed().as_secs_f64());
