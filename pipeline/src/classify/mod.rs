@@ -132,9 +132,6 @@ const FALLBACK_NOT_CANOPY: f32 = 0.3;
 /// Without a clear run a gusher's spot must show at least this inspection
 /// effect, as a fraction of the row's typical one.
 const FALLBACK_SPOT_MIN_WET: f32 = 0.8;
-/// Without a clear run two neighbours' extra-water peaks this close (relative)
-/// are one spot on their border.
-const FALLBACK_SPOT_TIE: f64 = 0.05;
 /// Without a clear run the emitter scores are pulled toward 0.5 by this factor.
 const FALLBACK_SCORE_SCALE: f64 = 0.8;
 
@@ -954,17 +951,13 @@ pub fn classify_row(
     // A jet or its spot may spill into the next emitter's cell: only the
     // emitter with the strongest extra water among neighbours keeps it.
     let peaks: Vec<f64> = features.iter().map(|f| f.excess_peak).collect();
-    let spot_owner: Vec<bool> = if effects.is_fallback() {
-        fallback_spot_owners(&features)
-    } else {
-        (0..peaks.len())
-            .map(|u| {
-                let left = u.checked_sub(1).map_or(f64::MIN, |k| peaks[k]);
-                let right = peaks.get(u + 1).copied().unwrap_or(f64::MIN);
-                peaks[u] >= left && peaks[u] >= right
-            })
-            .collect()
-    };
+    let spot_owner: Vec<bool> = (0..peaks.len())
+        .map(|u| {
+            let left = u.checked_sub(1).map_or(f64::MIN, |k| peaks[k]);
+            let right = peaks.get(u + 1).copied().unwrap_or(f64::MIN);
+            peaks[u] >= left && peaks[u] >= right
+        })
+        .collect();
 
     // The extra-water threshold adapts to the row's noise: the typical (median)
     // emitter's peak is what misregistration and noise alone produce.
@@ -1057,36 +1050,6 @@ fn fallback_spot_map(
             }
         });
     out
-}
-
-/// Which emitters own their extra-water peak when the row has no clear run:
-/// the stronger of two neighbours, and when their peaks are within
-/// `FALLBACK_SPOT_TIE` of each other (one spot on their common border) the one
-/// that kept less of its spray elsewhere (a broken emitter loses its pattern),
-/// the left one on a full tie.
-fn fallback_spot_owners(features: &[EmitterFeatures]) -> Vec<bool> {
-    let kept = |f: &EmitterFeatures| {
-        [f.remaining_upper, f.remaining_lower]
-            .into_iter()
-            .flatten()
-            .fold(f64::INFINITY, f64::min)
-    };
-    let beats = |u: usize, k: usize| {
-        let (a, b) = (features[u].excess_peak, features[k].excess_peak);
-        if (a - b).abs() <= FALLBACK_SPOT_TIE * a.abs().max(b.abs()) {
-            let (ku, kk) = (kept(&features[u]), kept(&features[k]));
-            ku < kk || (ku == kk && u < k)
-        } else {
-            a > b
-        }
-    };
-    (0..features.len())
-        .map(|u| {
-            let left = u.checked_sub(1).is_none_or(|k| beats(u, k));
-            let right = u + 1 >= features.len() || beats(u, u + 1);
-            left && right
-        })
-        .collect()
 }
 
 /// Largest local shift searched between the runs, pixels.
