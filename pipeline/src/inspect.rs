@@ -176,8 +176,16 @@ fn prepare_row(
     };
     event(0);
     let fixed = &insp.panorama;
-    let reg_b = register(&base.panorama, fixed, &cfg.register)
-        .map_err(|e| format!("registering the baseline onto the inspection: {e}"))?;
+    // Both registrations onto the inspection at once (independent).
+    let (reg_b, reg_c) = rayon::join(
+        || register(&base.panorama, fixed, &cfg.register),
+        || {
+            clear
+                .as_ref()
+                .map(|c| register(&c.panorama, fixed, &cfg.register))
+        },
+    );
+    let reg_b = reg_b.map_err(|e| format!("registering the baseline onto the inspection: {e}"))?;
     warnings.extend(
         reg_b
             .warnings
@@ -186,10 +194,10 @@ fn prepare_row(
     );
     let baseline = to_array(&reg_b.resample(&base.panorama)).map_err(|e| e.to_string())?;
     event(1);
-    let clear_arr = match &clear {
-        Some(c) => {
-            let reg_c = register(&c.panorama, fixed, &cfg.register)
-                .map_err(|e| format!("registering the clear run onto the inspection: {e}"))?;
+    let clear_arr = match (&clear, reg_c) {
+        (Some(c), Some(reg_c)) => {
+            let reg_c =
+                reg_c.map_err(|e| format!("registering the clear run onto the inspection: {e}"))?;
             warnings.extend(
                 reg_c
                     .warnings
@@ -198,7 +206,7 @@ fn prepare_row(
             );
             Some(to_array(&reg_c.resample(&c.panorama)).map_err(|e| e.to_string())?)
         }
-        None => None,
+        _ => None,
     };
     event(2);
     let inspection = to_array(fixed).map_err(|e| e.to_string())?;
