@@ -13,26 +13,44 @@ use crate::util::{run, run_ok};
 
 /// Renders `scenario` with `seed` at `length_ft` into `dir`.
 fn render(scenario: &str, seed: u64, length_ft: f64, dir: &Path) {
-    run_ok(&[
+    render_with(scenario, seed, length_ft, dir, &[]);
+}
+
+/// As [`render`] with extra `dataset render` options.
+fn render_with(scenario: &str, seed: u64, length_ft: f64, dir: &Path, extra: &[&str]) {
+    let (seed, length) = (seed.to_string(), length_ft.to_string());
+    let mut args = vec![
         "dataset",
         "render",
         "--scenario",
         scenario,
         "--seed",
-        &seed.to_string(),
+        &seed,
         "--length-ft",
-        &length_ft.to_string(),
+        &length,
         "--out",
         dir.to_str().expect("utf-8 path"),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    run_ok(&args);
 }
 
 /// Render -> inspect -> eval, returning the `--json` evaluation.
 fn render_inspect_eval(scenario: &str, seed: u64, length_ft: f64) -> Value {
+    render_inspect_eval_with(scenario, seed, length_ft, &[]).0
+}
+
+/// As [`render_inspect_eval`] with extra render options; also returns the report.
+fn render_inspect_eval_with(
+    scenario: &str,
+    seed: u64,
+    length_ft: f64,
+    extra: &[&str],
+) -> (Value, Value) {
     let tmp = tempfile::tempdir().expect("tempdir");
     let flight = tmp.path().join("flight");
     let out = tmp.path().join("out");
-    render(scenario, seed, length_ft, &flight);
+    render_with(scenario, seed, length_ft, &flight, extra);
     let manifest = flight.join("flight.toml");
     let before = std::fs::read(&manifest).expect("manifest");
     run_ok(&[
@@ -62,7 +80,11 @@ fn render_inspect_eval(scenario: &str, seed: u64, length_ft: f64) -> Value {
         out.join("report.json").to_str().expect("utf-8"),
         "--json",
     ]);
-    serde_json::from_str(&text).expect("eval prints JSON")
+    let report = std::fs::read_to_string(out.join("report.json")).expect("report.json");
+    (
+        serde_json::from_str(&text).expect("eval prints JSON"),
+        serde_json::from_str(&report).expect("report.json is JSON"),
+    )
 }
 
 fn check_targets(scenario: &str, e: &Value) {
@@ -98,6 +120,23 @@ scenario_test!(spinner_hot_short, "spinner-hot", 103, 36.0);
 scenario_test!(spinner_cold_short, "spinner-cold", 104, 51.0);
 scenario_test!(clean_short, "clean", 105, 36.0);
 scenario_test!(mixed_long_short, "mixed-long", 106, 90.0);
+
+// A row without a clear run: the unsprayed canopy comes from the baseline
+// itself; the targets still hold and the report says how it was done.
+#[test]
+fn a_flight_without_clear_run_is_inspected_from_the_baseline() {
+    let (e, report) = render_inspect_eval_with("hadar-cold", 108, 48.0, &["--no-clear"]);
+    check_targets("hadar-cold --no-clear", &e);
+    let warnings = report["rows"][0]["warnings"]
+        .as_array()
+        .expect("row warnings");
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.as_str().is_some_and(|w| w.starts_with("no clear run"))),
+        "{warnings:?}"
+    );
+}
 
 #[test]
 #[ignore = "a 300 ft row: minutes in a debug build; run with --release"]

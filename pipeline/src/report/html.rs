@@ -10,6 +10,10 @@ use super::RowImages;
 use super::png::{Rgba, difference_rgba, downsample, grey_rgba, png_bytes};
 use crate::Error;
 
+/// Start of the classifier's warning for a row inspected without a clear run
+/// (shown in view, not among the folded technical notes).
+const NO_CLEAR_PREFIX: &str = "no clear run";
+
 /// Height of one panorama strip on the page, CSS pixels.
 const PANEL_HEIGHT_CSS: f64 = 150.0;
 /// Height of the caption bar above each strip, CSS pixels.
@@ -329,6 +333,18 @@ pub fn report_html(report: &Report, images: &[Option<RowImages>]) -> Result<Stri
                     esc(w)
                 );
             }
+        }
+        // A row classified without its clear run is less certain: say so in view.
+        let (no_clear, notes): (Vec<_>, Vec<_>) = notes
+            .into_iter()
+            .partition(|(_, w)| w.starts_with(NO_CLEAR_PREFIX));
+        for (row, w) in no_clear {
+            let _ = write!(
+                h,
+                r#"<div class="warn">Row <b>{}</b>: {}</div>"#,
+                esc(row),
+                esc(w)
+            );
         }
         if !notes.is_empty() {
             let _ = write!(
