@@ -382,6 +382,33 @@ fn water_sign(polarity: SprayPolarity, palette: Palette) -> f32 {
     if colder == white_hot { -1.0 } else { 1.0 }
 }
 
+/// The spray polarity read from the baseline's effect `d_b` (grey change from
+/// the unsprayed reference) over the middle rows of the inspection (canopy for
+/// sure), and that median change.
+fn canopy_polarity(input: &RowInput<'_>, d_b: &Array2<f32>) -> Result<(SprayPolarity, f64), Error> {
+    let rows = covered_rows(input.inspection);
+    if rows.is_empty() {
+        return Err(bad(input.id, "no canopy pixels"));
+    }
+    let (lo, hi) = (rows[rows.len() * 3 / 10], rows[rows.len() * 7 / 10]);
+    let mut mid: Vec<f64> = d_b
+        .slice(ndarray::s![lo..hi, ..])
+        .iter()
+        .filter(|v| v.is_finite())
+        .map(|&v| f64::from(v))
+        .collect();
+    let m = median(&mut mid).ok_or_else(|| bad(input.id, "no canopy pixels"))?;
+    // Grey moves toward the water: negative grey change with white-hot means colder.
+    let darker = m < 0.0;
+    let white_hot = input.palette == Palette::WhiteHot;
+    let polarity = if darker == white_hot {
+        SprayPolarity::Cooling
+    } else {
+        SprayPolarity::Warming
+    };
+    Ok((polarity, m))
+}
+
 /// Normalises the runs of a row against its clear run and reads the row's spray polarity.
 ///
 /// Without a clear run (`input.clear` is `None`) the unsprayed canopy level of
@@ -410,24 +437,7 @@ pub fn row_effects(input: &RowInput<'_>) -> Result<RowEffects, Error> {
     };
     let (d_b, noise_b, map_b) = clear_difference(input.id, "baseline", input.baseline, clear)?;
     let (d_i, _, map_i) = clear_difference(input.id, "inspection", input.inspection, clear)?;
-    // Polarity from the middle rows (canopy for sure).
-    let rows = covered_rows(input.inspection);
-    let (lo, hi) = (rows[rows.len() * 3 / 10], rows[rows.len() * 7 / 10]);
-    let mut mid: Vec<f64> = d_b
-        .slice(ndarray::s![lo..hi, ..])
-        .iter()
-        .filter(|v| v.is_finite())
-        .map(|&v| f64::from(v))
-        .collect();
-    let m = median(&mut mid).ok_or_else(|| bad(input.id, "no canopy pixels"))?;
-    // Grey moves toward the water: negative grey change with white-hot means colder.
-    let darker = m < 0.0;
-    let white_hot = input.palette == Palette::WhiteHot;
-    let polarity = if darker == white_hot {
-        SprayPolarity::Cooling
-    } else {
-        SprayPolarity::Warming
-    };
+    let (polarity, m) = canopy_polarity(input, &d_b)?;
     let snr = m.abs() / noise_b.max(1e-9);
     let confidence = 1.0 - (-snr / 3.0).exp();
     let mut warnings = Vec::new();
@@ -490,22 +500,7 @@ fn row_effects_without_clear(input: &RowInput<'_>) -> Result<RowEffects, Error> 
         *o = input.inspection[(y, x)] - (ai * level(y) + bi);
     }
     // Polarity from the middle rows, as with a clear run.
-    let rows = covered_rows(input.inspection);
-    let (lo, hi) = (rows[rows.len() * 3 / 10], rows[rows.len() * 7 / 10]);
-    let mut mid: Vec<f64> = d_b
-        .slice(ndarray::s![lo..hi, ..])
-        .iter()
-        .filter(|v| v.is_finite())
-        .map(|&v| f64::from(v))
-        .collect();
-    let m = median(&mut mid).ok_or_else(|| bad(input.id, "no canopy pixels"))?;
-    let darker = m < 0.0;
-    let white_hot = input.palette == Palette::WhiteHot;
-    let polarity = if darker == white_hot {
-        SprayPolarity::Cooling
-    } else {
-        SprayPolarity::Warming
-    };
+    let (polarity, m) = canopy_polarity(input, &d_b)?;
     // The two-run anchor noise stands in for the clear run's (it is about as large).
     let snr = m.abs() / noise.max(1e-9);
     let mut confidence = (1.0 - (-snr / 3.0).exp()) * FALLBACK_CONFIDENCE;
@@ -514,7 +509,7 @@ fn row_effects_without_clear(input: &RowInput<'_>) -> Result<RowEffects, Error> 
          and beyond the emitters' wetting; pattern correlation {:.2}); scores are lowered",
         dry.comb_correlation.abs()
     )];
-    if (dry.comb_correlation < 0.0) != darker {
+    if (dry.comb_correlation < 0.0) != (m < 0.0) {
         confidence *= FALLBACK_DISAGREE_CONFIDENCE;
         warnings.push(
             "no clear run: the baseline's wetting pattern and its canopy level disagree on \

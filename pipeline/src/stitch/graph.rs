@@ -120,6 +120,36 @@ pub fn solve(n: usize, links: &[Link], init: &[[f64; 2]]) -> Vec<[f64; 2]> {
     x.into_iter().zip(y).map(|(a, b)| [a, b]).collect()
 }
 
+/// [`solve`] over `links` plus the always-kept `weak` links (which keep the
+/// graph connected), then one re-solve without the links whose residual
+/// exceeds `max_residual`: returns the positions and the links kept.
+pub fn solve_robust(
+    n: usize,
+    links: Vec<Link>,
+    weak: &[Link],
+    init: &[[f64; 2]],
+    max_residual: f64,
+) -> (Vec<[f64; 2]>, Vec<Link>) {
+    let solve_with = |links: &[Link]| {
+        let mut all = links.to_vec();
+        all.extend_from_slice(weak);
+        solve(n, &all, init)
+    };
+    let pos = solve_with(&links);
+    let res = residuals(&pos, &links);
+    let before = links.len();
+    let kept: Vec<Link> = links
+        .into_iter()
+        .zip(res)
+        .filter(|(_, r)| *r <= max_residual)
+        .map(|(l, _)| l)
+        .collect();
+    if kept.len() == before {
+        return (pos, kept);
+    }
+    (solve_with(&kept), kept)
+}
+
 /// Residual `|pos[to] - pos[from] - delta|` of each link, pixels.
 pub fn residuals(pos: &[[f64; 2]], links: &[Link]) -> Vec<f64> {
     links

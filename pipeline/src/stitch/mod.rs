@@ -364,7 +364,7 @@ struct MeasuredLink {
 /// rotations by least squares over the keyframe graph, with weak "no change"
 /// links between consecutive keyframes and one robust re-solve.
 fn solve_rotations(nk: usize, measured: &[MeasuredLink]) -> Vec<f64> {
-    let mut links: Vec<graph::Link> = measured
+    let links: Vec<graph::Link> = measured
         .iter()
         .filter_map(|m| {
             let (l, r) = (m.link?, m.rotation_rad?);
@@ -384,23 +384,7 @@ fn solve_rotations(nk: usize, measured: &[MeasuredLink]) -> Vec<f64> {
         })
         .collect();
     let init = vec![[0.0; 2]; nk];
-    let solve = |links: &[graph::Link]| {
-        let mut all = links.to_vec();
-        all.extend_from_slice(&chain);
-        graph::solve(nk, &all, &init)
-    };
-    let mut rot = solve(&links);
-    let res = graph::residuals(&rot, &links);
-    let before = links.len();
-    links = links
-        .into_iter()
-        .zip(res)
-        .filter(|(_, r)| *r <= MAX_ROTATION_RESIDUAL_RAD)
-        .map(|(l, _)| l)
-        .collect();
-    if links.len() < before {
-        rot = solve(&links);
-    }
+    let (rot, _) = graph::solve_robust(nk, links, &chain, &init, MAX_ROTATION_RESIDUAL_RAD);
     let mean = rot.iter().map(|r| r[0]).sum::<f64>() / nk.max(1) as f64;
     rot.iter().map(|r| r[0] - mean).collect()
 }
@@ -1007,7 +991,7 @@ fn stitch_decoded(
         }
     }
     let mut rejected = measured.iter().filter(|m| m.link.is_none()).count();
-    let mut links: Vec<graph::Link> = measured.into_iter().filter_map(|m| m.link).collect();
+    let links: Vec<graph::Link> = measured.into_iter().filter_map(|m| m.link).collect();
     let chain_links: Vec<graph::Link> = (1..nk)
         .map(|b| {
             let (ia, ib) = (key_frames[b - 1], key_frames[b]);
@@ -1020,24 +1004,10 @@ fn stitch_decoded(
         })
         .collect();
     let init: Vec<[f64; 2]> = key_frames.iter().map(|&i| chain[i]).collect();
-    let solve = |links: &[graph::Link]| {
-        let mut all = links.to_vec();
-        all.extend_from_slice(&chain_links);
-        graph::solve(nk, &all, &init)
-    };
-    let mut key_pos = solve(&links);
-    let res = graph::residuals(&key_pos, &links);
     let before = links.len();
-    links = links
-        .into_iter()
-        .zip(&res)
-        .filter(|(_, r)| **r <= MAX_LINK_RESIDUAL_PX)
-        .map(|(l, _)| l)
-        .collect();
-    if links.len() < before {
-        rejected += before - links.len();
-        key_pos = solve(&links);
-    }
+    let (key_pos, links) =
+        graph::solve_robust(nk, links, &chain_links, &init, MAX_LINK_RESIDUAL_PX);
+    rejected += before - links.len();
     let mut res = graph::residuals(&key_pos, &links);
     let link_residual_px = [
         median(&mut res.clone()),

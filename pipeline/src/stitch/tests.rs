@@ -509,46 +509,6 @@ fn feature_links_stitch_a_procedural_canopy_within_the_bounds() -> Result<(), Er
     Ok(())
 }
 
-/// Diagnostic: the chained small-frame motion against the renderer's truth.
-#[test]
-#[ignore = "diagnostic; needs ORCHARD_FLIGHT"]
-fn diag_chain_vs_truth() -> Result<(), Error> {
-    use orchard_datasets::formats::{Manifest, Truth};
-    let Some(dir) = std::env::var_os("ORCHARD_FLIGHT") else {
-        return Ok(());
-    };
-    let dir = std::path::PathBuf::from(dir);
-    let manifest = Manifest::load(&dir.join("flight.toml")).unwrap();
-    let truth = Truth::load(&dir.join("truth.json")).unwrap();
-    let row = &manifest.rows[0];
-    let run = &truth.rows[0].runs.baseline;
-    let mut reader = FrameReader::open(dir.join(&row.baseline))?;
-    let config = StitchConfig::default();
-    let d = decode(&mut reader, &config, &no_progress)?;
-    let mut warnings = Vec::new();
-    let motion = chained_motion(&d, &mut warnings)?;
-    let fpp = crate::geometry::ft_per_px(row.standoff_ft, manifest.camera.hfov_deg, d.w)?;
-    let mut c = 0.0;
-    let mut rows = Vec::new();
-    for (i, m) in motion.iter().enumerate() {
-        c -= m[0];
-        let t = (run.frames[i].row_ft - run.frames[0].row_ft) / fpp;
-        rows.push((c, t));
-    }
-    for i in (0..rows.len()).step_by(50) {
-        let j = (i + 50).min(rows.len() - 1);
-        eprintln!(
-            "{i:5} chain {:8.1} truth {:8.1}  seg chain {:6.1} truth {:6.1}",
-            rows[i].0,
-            rows[i].1,
-            rows[j].0 - rows[i].0,
-            rows[j].1 - rows[i].1
-        );
-    }
-    eprintln!("{warnings:?}");
-    Ok(())
-}
-
 /// A textured frame pair: b is a rotated by `phi` about the frame centre and
 /// its pixels moved by `t`: `p_a = c0 + R(phi) (p_b + t - c0)`.
 fn rotated_pair(w: usize, h: usize, t: [f64; 2], phi: f64) -> (Vec<f32>, Vec<f32>) {
