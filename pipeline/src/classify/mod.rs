@@ -409,6 +409,16 @@ fn canopy_polarity(input: &RowInput<'_>, d_b: &Array2<f32>) -> Result<(SprayPola
     Ok((polarity, m))
 }
 
+/// The warning for a baseline whose spray hardly shows (polarity confidence under a half).
+fn weak_effect_warning(confidence: f64, snr: f64) -> Option<String> {
+    (confidence < 0.5).then(|| {
+        format!(
+            "the baseline spray barely changed the canopy temperature (effect {snr:.1} x noise); \
+             faults may be missed"
+        )
+    })
+}
+
 /// Normalises the runs of a row against its clear run and reads the row's spray polarity.
 ///
 /// Without a clear run (`input.clear` is `None`) the unsprayed canopy level of
@@ -441,12 +451,7 @@ pub fn row_effects(input: &RowInput<'_>) -> Result<RowEffects, Error> {
     let snr = m.abs() / noise_b.max(1e-9);
     let confidence = 1.0 - (-snr / 3.0).exp();
     let mut warnings = Vec::new();
-    if confidence < 0.5 {
-        warnings.push(format!(
-            "the baseline spray barely changed the canopy temperature (effect {snr:.1} x noise); \
-             faults may be missed"
-        ));
-    }
+    warnings.extend(weak_effect_warning(confidence, snr));
     Ok(RowEffects {
         d_baseline: d_b,
         map_baseline: map_b,
@@ -517,12 +522,7 @@ fn row_effects_without_clear(input: &RowInput<'_>) -> Result<RowEffects, Error> 
                 .to_string(),
         );
     }
-    if confidence < 0.5 {
-        warnings.push(format!(
-            "the baseline spray barely changed the canopy temperature (effect {snr:.1} x noise); \
-             faults may be missed"
-        ));
-    }
+    warnings.extend(weak_effect_warning(confidence, snr));
     Ok(RowEffects {
         d_baseline: d_b,
         d_inspection: d_i,
