@@ -138,6 +138,43 @@ fn a_flight_without_clear_run_is_inspected_from_the_baseline() {
     );
 }
 
+// The visible-light video of the inspection pass is stitched, registered onto
+// the thermal inspection by its edges and shown with the row.
+#[test]
+fn an_rgb_video_is_registered_and_reported() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let (flight, out) = (tmp.path().join("flight"), tmp.path().join("out"));
+    render_with("spinner-hot", 109, 24.0, &flight, &["--rgb"]);
+    run_ok(&[
+        "inspect",
+        flight.join("flight.toml").to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report"))
+            .expect("JSON");
+    let row = &report["rows"][0];
+    assert_eq!(row["panorama"]["rgb"], "A/rgb.png", "{row:#}");
+    let warnings = row["warnings"].as_array().expect("warnings");
+    assert!(
+        !warnings
+            .iter()
+            .any(|w| w.as_str().is_some_and(|w| w.starts_with("rgb"))),
+        "{warnings:?}"
+    );
+    // Registered into the inspection frame: the same size as the inspection panorama.
+    let size = |name: &str| {
+        // PNG IHDR: width and height, big-endian, at bytes 16..24.
+        let b = std::fs::read(out.join("A").join(name)).expect("png");
+        let be = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+        (be(16), be(20))
+    };
+    assert_eq!(size("rgb.png"), size("inspection.png"));
+    let html = std::fs::read_to_string(out.join("report.html")).expect("html");
+    assert!(html.contains("Visible light"));
+}
+
 #[test]
 #[ignore = "a 300 ft row: minutes in a debug build; run with --release"]
 fn mixed_long_full_length() {

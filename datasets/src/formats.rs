@@ -610,6 +610,9 @@ pub struct PanoramaRef {
     /// Path of the difference (effect) image, when written.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub difference: Option<String>,
+    /// Path of the visible-light panorama PNG (registered to the inspection), when an RGB video was given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rgb: Option<String>,
     /// Feet per panorama pixel along the row.
     pub ft_per_px: f64,
     /// Panorama column of row position 0 ft.

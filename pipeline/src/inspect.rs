@@ -27,7 +27,7 @@ use crate::classify::{
 };
 use crate::geometry::RowGeometry;
 use crate::panorama::Panorama;
-use crate::register::{RegisterConfig, register};
+use crate::register::{RegisterConfig, register, register_cross_modal};
 use crate::report::{RowImages, panorama_ref, write_report};
 use crate::stitch::{StitchConfig, stitch_video};
 
@@ -51,7 +51,7 @@ pub struct InspectEvent {
     pub rows: usize,
     /// Row id.
     pub row_id: String,
-    /// `"clear"`, `"baseline"`, `"inspection"`, `"register"` or `"classify"`.
+    /// `"clear"`, `"baseline"`, `"inspection"`, `"rgb"`, `"register"` or `"classify"`.
     pub stage: &'static str,
     /// Frames (or steps) done in this stage.
     pub done: u64,
@@ -90,6 +90,7 @@ struct Prepared {
     inspection: Array2<f32>,
     baseline: Array2<f32>,
     clear: Option<Array2<f32>>,
+    rgb: Option<Array2<f32>>,
     geometry: RowGeometry,
     effects: Option<RowEffects>,
     warnings: Vec<String>,
@@ -127,8 +128,13 @@ fn prepare_row(
     // The three runs are stitched at the same time: each decode is one
     // sequential stream, so running them side by side keeps both cores busy
     // (peak memory is about three single stitches).
-    let (insp, (base, clear)) = rayon::join(
-        || stitch(&row.inspection, "inspection"),
+    let ((insp, rgb), (base, clear)) = rayon::join(
+        || {
+            rayon::join(
+                || stitch(&row.inspection, "inspection"),
+                || row.rgb.as_ref().map(|v| stitch(v, "rgb")),
+            )
+        },
         || {
             rayon::join(
                 || stitch(&row.baseline, "baseline"),
@@ -208,12 +214,39 @@ fn prepare_row(
         }
         _ => None,
     };
+    // The visible-light pass: registered onto the thermal inspection by its
+    // edges; a failure here only costs the picture, not the row.
+    let rgb_arr = match rgb {
+        None => None,
+        Some(Err(e)) => {
+            warnings.push(format!("rgb video skipped: {e}"));
+            None
+        }
+        Some(Ok(r)) => match register_cross_modal(&r.panorama, fixed, &cfg.register) {
+            Ok(reg) => {
+                warnings.extend(r.warnings.iter().map(|w| format!("rgb stitch: {w}")));
+                warnings.extend(
+                    reg.warnings
+                        .iter()
+                        .map(|w| format!("rgb registration: {w}")),
+                );
+                to_array(&reg.resample(&r.panorama)).ok()
+            }
+            Err(e) => {
+                warnings.push(format!(
+                    "rgb panorama not registered onto the inspection: {e}"
+                ));
+                None
+            }
+        },
+    };
     event(2);
     let inspection = to_array(fixed).map_err(|e| e.to_string())?;
     Ok(Prepared {
         inspection,
         baseline,
         clear: clear_arr,
+        rgb: rgb_arr,
         geometry,
         effects: None,
         warnings,
@@ -352,6 +385,7 @@ pub fn inspect_manifest(
                     inspection: prep.inspection.clone(),
                     baseline: prep.baseline.clone(),
                     clear: prep.clear.clone(),
+                    rgb: prep.rgb.clone(),
                     difference: Some(c.difference),
                     marks: c.marks,
                 };

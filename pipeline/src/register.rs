@@ -289,6 +289,67 @@ fn crop(p: &Panorama, x0: f64, y0: f64, w: usize, h: usize, f: usize) -> (Vec<f3
     (v, covered as f64 / (w * h).max(1) as f64)
 }
 
+/// The edge map of a panorama: gradient magnitude (central differences) of the
+/// panorama after a 3x3 box blur, NaN where the 5x5 neighbourhood is not
+/// fully covered. Thermal and visible-light views of a row share edges (canopy
+/// outline, poles, wires, gaps) but not grey levels, which may even be
+/// inverted between the two, so cross-modal registration correlates edges.
+pub fn edge_map(p: &Panorama) -> Panorama {
+    let (w, h) = (p.width, p.height);
+    let mut blur = vec![f32::NAN; w * h];
+    blur.par_chunks_mut(w.max(1))
+        .enumerate()
+        .for_each(|(y, row)| {
+            if y == 0 || y + 1 >= h {
+                return;
+            }
+            for (x, o) in row.iter_mut().enumerate().take(w.saturating_sub(1)).skip(1) {
+                let mut sum = 0.0f32;
+                for yy in y - 1..=y + 1 {
+                    for xx in x - 1..=x + 1 {
+                        sum += p.data[yy * w + xx];
+                    }
+                }
+                *o = sum / 9.0; // NaN when any neighbour is uncovered
+            }
+        });
+    let mut data = vec![f32::NAN; w * h];
+    data.par_chunks_mut(w.max(1))
+        .enumerate()
+        .for_each(|(y, row)| {
+            if y == 0 || y + 1 >= h {
+                return;
+            }
+            for (x, o) in row.iter_mut().enumerate().take(w.saturating_sub(1)).skip(1) {
+                let gx = blur[y * w + x + 1] - blur[y * w + x - 1];
+                let gy = blur[(y + 1) * w + x] - blur[(y - 1) * w + x];
+                *o = 0.5 * gx.hypot(gy);
+            }
+        });
+    Panorama {
+        width: w,
+        height: h,
+        data,
+    }
+}
+
+/// Registers panoramas of different modalities (the visible-light panorama
+/// onto a thermal one): [`register`] on their [`edge_map`]s. The result's grey
+/// map relates edge strengths, not grey levels; use
+/// [`Registration::resample`] on the moving panorama itself.
+///
+/// # Errors
+/// As [`register`].
+pub fn register_cross_modal(
+    moving: &Panorama,
+    fixed: &Panorama,
+    config: &RegisterConfig,
+) -> Result<Registration, Error> {
+    let mut reg = register(&edge_map(moving), &edge_map(fixed), config)?;
+    reg.grey = GreyMap::IDENTITY;
+    Ok(reg)
+}
+
 fn median(v: &mut [f64]) -> f64 {
     if v.is_empty() {
         return 0.0;
@@ -763,6 +824,36 @@ mod tests {
             diff / (n as f64) < 4.0,
             "mean abs grey difference {}",
             diff / n as f64
+        );
+        Ok(())
+    }
+
+    #[test]
+    fn cross_modal_registration_follows_edges_not_grey_levels() -> Result<(), Error> {
+        let (w, h) = (2000, 200);
+        let fixed = render(w, h, |x, y| (x, y), 1.0, 0.0);
+        // The other modality: inverted and squashed grey levels (a plain
+        // correlation of grey levels peaks the wrong way), 14.3 px ahead,
+        // 2.6 px lower, 0.4 % larger.
+        let truth = |x: f64, y: f64| -> (f64, f64) { ((x - 14.3) / 1.004, y - 2.6) };
+        let mut moving = render(w, h, truth, 1.0, 0.0);
+        for v in &mut moving.data {
+            *v = 255.0 - 0.004 * *v * *v;
+        }
+        let reg = register_cross_modal(&moving, &fixed, &RegisterConfig::default())?;
+        let mut errs = Vec::new();
+        for x in (200..w - 200).step_by(50) {
+            for y in (40..h - 40).step_by(40) {
+                let [mx, my] = reg.map(x as f64, y as f64);
+                let (sx, sy) = truth(mx, my);
+                errs.push((sx - x as f64).hypot(sy - y as f64));
+            }
+        }
+        let med = median(&mut errs.clone());
+        let p95 = percentile(&mut errs, 0.95);
+        assert!(
+            med < 0.5 && p95 < 1.0,
+            "true misalignment median {med}, p95 {p95}"
         );
         Ok(())
     }

@@ -124,7 +124,8 @@ fn data_uri(rgba: Rgba) -> Result<String, Error> {
     ))
 }
 
-/// The three stacked strips of one row as an inline SVG, scrolling sideways.
+/// The stacked strips of one row (baseline, inspection, visible light when
+/// given, difference) as an inline SVG, scrolling sideways.
 fn row_svg(row: &ReportRow, img: &RowImages) -> Result<String, Error> {
     let (h, w) = img.inspection.dim();
     if h == 0 || w == 0 {
@@ -147,6 +148,12 @@ fn row_svg(row: &ReportRow, img: &RowImages) -> Result<String, Error> {
             data_uri(grey_rgba(&downsample(&img.inspection, f)))?,
         ),
     ];
+    if let Some(r) = &img.rgb {
+        panels.push((
+            "Visible light (the inspection pass, registered by its edges)",
+            data_uri(grey_rgba(&downsample(r, f)))?,
+        ));
+    }
     if let Some(d) = &img.difference {
         panels.push((
             "Change in spray effect: red = less spray than the baseline, blue = extra water",

@@ -53,6 +53,8 @@ pub struct RowImages {
     pub baseline: Array2<f32>,
     /// Clear-run panorama registered into the inspection frame, when given.
     pub clear: Option<Array2<f32>>,
+    /// Visible-light (luminance) panorama registered into the inspection frame, when given.
+    pub rgb: Option<Array2<f32>>,
     /// Loss of spray effect against the baseline as a fraction of the local spray
     /// contrast: 0 = as the baseline, +1 = no spray at all, negative = more
     /// water than the baseline (a gusher). NaN where unknown.
@@ -88,6 +90,7 @@ pub fn panorama_ref(row_id: &str, images: &RowImages, ft_per_px: f64, x0_px: f64
             .difference
             .as_ref()
             .map(|_| format!("{d}/difference.png")),
+        rgb: images.rgb.as_ref().map(|_| format!("{d}/rgb.png")),
         ft_per_px,
         x0_px,
     }
@@ -153,7 +156,7 @@ pub fn report_csv(report: &Report) -> Result<String, Error> {
 }
 
 /// Writes the whole report into `dir`: `report.json`, `report.csv`, the row PNGs
-/// (`<row>/inspection.png`, `baseline.png`, `clear.png`, `difference.png`) and
+/// (`<row>/inspection.png`, `baseline.png`, `clear.png`, `rgb.png`, `difference.png`) and
 /// `report.html`. `images[i]` belongs to `report.rows[i]` (`None` for a failed row).
 ///
 /// # Errors
@@ -179,6 +182,9 @@ pub fn write_report(
         write_png(&pano.baseline, grey_rgba(&img.baseline))?;
         if let (Some(rel), Some(c)) = (&pano.clear, &img.clear) {
             write_png(rel, grey_rgba(c))?;
+        }
+        if let (Some(rel), Some(r)) = (&pano.rgb, &img.rgb) {
+            write_png(rel, grey_rgba(r))?;
         }
         if let (Some(rel), Some(d)) = (&pano.difference, &img.difference) {
             write_png(rel, difference_rgba(d))?;
@@ -213,6 +219,7 @@ mod tests {
             baseline: inspection.mapv(|v| v * 2.0 + 1.0),
             difference: Some(inspection.mapv(|v| v * 0.5)),
             clear: None,
+            rgb: None,
             inspection,
             marks: vec![ZoneMark {
                 emitter: 1,
