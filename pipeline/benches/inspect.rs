@@ -17,7 +17,6 @@ use orchard_datasets::formats::Manifest;
 use orchard_pipeline::eval::evaluate;
 use orchard_pipeline::inspect::{InspectConfig, inspect_manifest};
 use orchard_pipeline::video::count_frames;
-use rayon::prelude::*;
 
 type BoxResult<T> = Result<T, Box<dyn std::error::Error>>;
 
@@ -90,14 +89,22 @@ fn main() -> BoxResult<()> {
         "decode only        {decode_s:7.2} s  ({frames} frames, {:.0} frames/s, the videos in turn)",
         frames as f64 / decode_s
     );
-    // The videos decoded side by side, as `inspect` stitches them.
+    // The videos decoded side by side, one thread each, as `inspect` stitches them.
     let mut decode_par_s = f64::MAX;
     for _ in 0..REPEATS {
         let t = Instant::now();
-        let counts: Vec<usize> = videos
-            .par_iter()
-            .map(count_frames)
-            .collect::<Result<_, _>>()?;
+        let counts: Vec<usize> = std::thread::scope(|scope| {
+            let handles: Vec<_> = videos
+                .iter()
+                .map(|v| scope.spawn(move || count_frames(v)))
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().map_err(|_| "decode thread panicked".to_string()))
+                .collect::<Result<Vec<_>, _>>()
+        })?
+        .into_iter()
+        .collect::<Result<_, _>>()?;
         debug_assert_eq!(counts.iter().sum::<usize>(), frames);
         decode_par_s = decode_par_s.min(t.elapsed().as_secs_f64());
     }

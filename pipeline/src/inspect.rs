@@ -29,7 +29,7 @@ use crate::geometry::RowGeometry;
 use crate::panorama::Panorama;
 use crate::register::{RegisterConfig, register, register_cross_modal};
 use crate::report::{RowImages, panorama_ref, write_report};
-use crate::stitch::{StitchConfig, stitch_video};
+use crate::stitch::{StitchConfig, StitchResult, stitch_video};
 
 /// Settings of a flight inspection.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -125,23 +125,27 @@ fn prepare_row(
         stitch_video(&path, &stitch_cfg, &cb)
             .map_err(|e| format!("{stage} video {}: {e}", video.display()))
     };
-    // The three runs are stitched at the same time: each decode is one
-    // sequential stream, so running them side by side keeps both cores busy
-    // (peak memory is about three single stitches).
-    let ((insp, rgb), (base, clear)) = rayon::join(
-        || {
-            rayon::join(
-                || stitch(&row.inspection, "inspection"),
-                || row.rgb.as_ref().map(|v| stitch(v, "rgb")),
-            )
-        },
-        || {
-            rayon::join(
-                || stitch(&row.baseline, "baseline"),
-                || row.clear.as_ref().map(|c| stitch(c, "clear")),
-            )
-        },
-    );
+    // The runs are stitched at the same time, each on its own thread: each
+    // decode is one sequential stream, so with a thread per video every
+    // decode runs while the others wait on their decoders, and the parallel
+    // parts of each stitch share the rayon pool (measured on the 300 ft
+    // bench row: 8.7-9.3 s against 9.8-10.5 s with the runs as rayon tasks,
+    // where one decode waited for a free worker). Peak memory is about the
+    // sum of the single stitches.
+    let (insp, rgb, base, clear) = std::thread::scope(|scope| {
+        let rgb = row.rgb.as_ref().map(|v| scope.spawn(|| stitch(v, "rgb")));
+        let base = scope.spawn(|| stitch(&row.baseline, "baseline"));
+        let clear = row
+            .clear
+            .as_ref()
+            .map(|c| scope.spawn(|| stitch(c, "clear")));
+        let insp = stitch(&row.inspection, "inspection");
+        let join = |h: std::thread::ScopedJoinHandle<'_, Result<StitchResult, String>>| {
+            h.join()
+                .unwrap_or_else(|_| Err("the stitching thread panicked".to_string()))
+        };
+        (insp, rgb.map(join), join(base), clear.map(join))
+    });
     let insp = insp?;
     warnings.extend(
         insp.warnings
