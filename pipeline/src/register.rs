@@ -771,6 +771,25 @@ mod tests {
         }
     }
 
+    /// Median and 95th percentile of the registration's error against the
+    /// truth (moving pixel -> scene point), away from the borders.
+    fn true_misalignment(
+        reg: &Registration,
+        truth: impl Fn(f64, f64) -> (f64, f64),
+        w: usize,
+        h: usize,
+    ) -> (f64, f64) {
+        let mut errs = Vec::new();
+        for x in (200..w - 200).step_by(50) {
+            for y in (40..h - 40).step_by(40) {
+                let [mx, my] = reg.map(x as f64, y as f64);
+                let (sx, sy) = truth(mx, my);
+                errs.push((sx - x as f64).hypot(sy - y as f64));
+            }
+        }
+        (median(&mut errs.clone()), percentile(&mut errs, 0.95))
+    }
+
     #[test]
     fn recovers_offset_scale_and_sway_with_subpixel_residual() -> Result<(), Error> {
         let (w, h) = (2400, 200);
@@ -789,17 +808,7 @@ mod tests {
             "{:?}",
             reg.global
         );
-        // Check the mapping against the truth away from the borders.
-        let mut errs = Vec::new();
-        for x in (200..w - 200).step_by(50) {
-            for y in (40..h - 40).step_by(40) {
-                let [mx, my] = reg.map(x as f64, y as f64);
-                let (sx, sy) = truth(mx, my);
-                errs.push((sx - x as f64).hypot(sy - y as f64));
-            }
-        }
-        let med = median(&mut errs.clone());
-        let p95 = percentile(&mut errs, 0.95);
+        let (med, p95) = true_misalignment(&reg, truth, w, h);
         assert!(
             med < 0.5 && p95 < 1.0,
             "true misalignment median {med}, p95 {p95}"
@@ -841,16 +850,7 @@ mod tests {
             *v = 255.0 - 0.004 * *v * *v;
         }
         let reg = register_cross_modal(&moving, &fixed, &RegisterConfig::default())?;
-        let mut errs = Vec::new();
-        for x in (200..w - 200).step_by(50) {
-            for y in (40..h - 40).step_by(40) {
-                let [mx, my] = reg.map(x as f64, y as f64);
-                let (sx, sy) = truth(mx, my);
-                errs.push((sx - x as f64).hypot(sy - y as f64));
-            }
-        }
-        let med = median(&mut errs.clone());
-        let p95 = percentile(&mut errs, 0.95);
+        let (med, p95) = true_misalignment(&reg, truth, w, h);
         assert!(
             med < 0.5 && p95 < 1.0,
             "true misalignment median {med}, p95 {p95}"
