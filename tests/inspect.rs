@@ -53,12 +53,7 @@ fn render_inspect_eval_with(
     render_with(scenario, seed, length_ft, &flight, extra);
     let manifest = flight.join("flight.toml");
     let before = std::fs::read(&manifest).expect("manifest");
-    run_ok(&[
-        "inspect",
-        manifest.to_str().expect("utf-8"),
-        "--out",
-        out.to_str().expect("utf-8"),
-    ]);
+    let report = inspect_ok(&flight, &out);
     assert_eq!(
         std::fs::read(&manifest).expect("manifest"),
         before,
@@ -80,11 +75,22 @@ fn render_inspect_eval_with(
         out.join("report.json").to_str().expect("utf-8"),
         "--json",
     ]);
-    let report = std::fs::read_to_string(out.join("report.json")).expect("report.json");
     (
         serde_json::from_str(&text).expect("eval prints JSON"),
-        serde_json::from_str(&report).expect("report.json is JSON"),
+        report,
     )
+}
+
+/// `orchard inspect FLIGHT/flight.toml --out OUT`, returning `report.json`.
+fn inspect_ok(flight: &Path, out: &Path) -> Value {
+    run_ok(&[
+        "inspect",
+        flight.join("flight.toml").to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    let report = std::fs::read_to_string(out.join("report.json")).expect("report.json");
+    serde_json::from_str(&report).expect("report.json is JSON")
 }
 
 fn check_targets(scenario: &str, e: &Value) {
@@ -145,15 +151,7 @@ fn an_rgb_video_is_registered_and_reported() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let (flight, out) = (tmp.path().join("flight"), tmp.path().join("out"));
     render_with("spinner-hot", 109, 24.0, &flight, &["--rgb"]);
-    run_ok(&[
-        "inspect",
-        flight.join("flight.toml").to_str().expect("utf-8"),
-        "--out",
-        out.to_str().expect("utf-8"),
-    ]);
-    let report: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("report"))
-            .expect("JSON");
+    let report = inspect_ok(&flight, &out);
     let row = &report["rows"][0];
     assert_eq!(row["panorama"]["rgb"], "A/rgb.png", "{row:#}");
     let warnings = row["warnings"].as_array().expect("warnings");

@@ -9,14 +9,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use orchard_gimbal::config::GimbalConfig;
 use orchard_gimbal::tune::{Method, RelayRule, tune_axis};
 
-/// CPU time of this thread (user + system), s, from `/proc/thread-self/stat`.
-fn thread_cpu_s() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
-    let rest = stat.rsplit_once(')')?.1;
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
-    Some(ticks / 100.0)
-}
+mod common;
+use common::thread_cpu_s;
 
 fn bench_tune(c: &mut Criterion) {
     let cfg = GimbalConfig::default();

@@ -23,7 +23,7 @@ use opencv::core::{Mat, Vector};
 use opencv::prelude::*;
 use opencv::{imgproc, stitching};
 use orchard_pipeline::stitch::{StitchConfig, StitchResult, no_progress, stitch_video};
-use orchard_pipeline::synth::{Scene, SweepConfig, sweep_video};
+use orchard_pipeline::synth::{Scene, SweepConfig, fit_offset_scale, sweep_video};
 use orchard_pipeline::video::{FrameReader, count_frames};
 
 type BoxResult<T> = Result<T, Box<dyn std::error::Error>>;
@@ -46,18 +46,7 @@ fn builtin_video(dir: &Path) -> BoxResult<(PathBuf, Vec<f64>)> {
         let truth: Vec<f64> = serde_json::from_str(&std::fs::read_to_string(&truth_path)?)?;
         return Ok((video, truth));
     }
-    let cfg = SweepConfig {
-        frames: SWEEP_FRAMES,
-        speed_px: 1.45,
-        agc_gain: 0.3,
-        agc_offset: 20.0,
-        fpn_sd: 4.0,
-        noise_sd: 2.0,
-        jitter_y_px: 4.0,
-        jitter_x_px: 1.5,
-        seed: 2026,
-        ..SweepConfig::default()
-    };
+    let cfg = SweepConfig::strong(SWEEP_FRAMES, 2026);
     let scene_w = (SWEEP_FRAMES as f64 * cfg.speed_px * 1.3) as usize + cfg.frame_w + 64;
     let scene = Scene::canopy(scene_w, 300, 99);
     let truth = sweep_video(&scene, &cfg, &video, 30.0)?;
@@ -90,22 +79,8 @@ fn dataset_truth(path: &Path, video: &Path) -> BoxResult<Vec<f64>> {
 
 /// Fits `est = a + b * truth`, returns (b, max |residual| in truth units).
 fn drift(truth: &[f64], est: &[f64]) -> (f64, f64) {
-    let n = truth.len() as f64;
-    let (mt, me) = (truth.iter().sum::<f64>() / n, est.iter().sum::<f64>() / n);
-    let stt: f64 = truth.iter().map(|t| (t - mt).powi(2)).sum();
-    let ste: f64 = truth
-        .iter()
-        .zip(est)
-        .map(|(t, e)| (t - mt) * (e - me))
-        .sum();
-    let b = ste / stt;
-    let a = me - b * mt;
-    let max = truth
-        .iter()
-        .zip(est)
-        .map(|(t, e)| ((e - a) / b - t).abs())
-        .fold(0.0, f64::max);
-    (b, max)
+    let (b, max_est) = fit_offset_scale(truth, est);
+    (b, max_est / b.abs())
 }
 
 fn peak_rss_mib() -> Option<f64> {

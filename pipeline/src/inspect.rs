@@ -78,7 +78,8 @@ pub fn tool_name() -> String {
     format!("orchard {}", env!("CARGO_PKG_VERSION"))
 }
 
-fn to_array(p: &Panorama) -> Result<Array2<f32>, Error> {
+/// A panorama as an (rows, columns) array for the classifier.
+pub(crate) fn to_array(p: &Panorama) -> Result<Array2<f32>, Error> {
     Array2::from_shape_vec((p.height, p.width), p.data.clone()).map_err(|e| Error::BadPanoramas {
         row: String::new(),
         message: e.to_string(),
@@ -226,23 +227,25 @@ fn prepare_row(
             warnings.push(format!("rgb video skipped: {e}"));
             None
         }
-        Some(Ok(r)) => match register_cross_modal(&r.panorama, fixed, &cfg.register) {
-            Ok(reg) => {
-                warnings.extend(r.warnings.iter().map(|w| format!("rgb stitch: {w}")));
-                warnings.extend(
-                    reg.warnings
-                        .iter()
-                        .map(|w| format!("rgb registration: {w}")),
-                );
-                to_array(&reg.resample(&r.panorama)).ok()
+        Some(Ok(r)) => {
+            warnings.extend(r.warnings.iter().map(|w| format!("rgb stitch: {w}")));
+            match register_cross_modal(&r.panorama, fixed, &cfg.register) {
+                Ok(reg) => {
+                    warnings.extend(
+                        reg.warnings
+                            .iter()
+                            .map(|w| format!("rgb registration: {w}")),
+                    );
+                    to_array(&reg.resample(&r.panorama)).ok()
+                }
+                Err(e) => {
+                    warnings.push(format!(
+                        "rgb panorama not registered onto the inspection: {e}"
+                    ));
+                    None
+                }
             }
-            Err(e) => {
-                warnings.push(format!(
-                    "rgb panorama not registered onto the inspection: {e}"
-                ));
-                None
-            }
-        },
+        }
     };
     event(2);
     let inspection = to_array(fixed).map_err(|e| e.to_string())?;

@@ -188,14 +188,9 @@ pub struct Registration {
 impl Registration {
     /// Moving-panorama coordinates of fixed pixel `(x, y)`.
     pub fn map(&self, x: f64, y: f64) -> [f64; 2] {
-        let g = self.coarse_map(x, y);
+        let g = coarse_map(&self.global, &self.profile, x, y);
         let d = self.field.at(x, y);
         [g[0] + d[0], g[1] + d[1]]
-    }
-
-    /// The global model plus the along-row profile (no local refinement).
-    fn coarse_map(&self, x: f64, y: f64) -> [f64; 2] {
-        coarse_map(&self.global, &self.profile, x, y)
     }
 
     /// The moving panorama resampled into the fixed one's frame (bilinear; NaN
@@ -296,41 +291,39 @@ fn crop(p: &Panorama, x0: f64, y0: f64, w: usize, h: usize, f: usize) -> (Vec<f3
 /// inverted between the two, so cross-modal registration correlates edges.
 pub fn edge_map(p: &Panorama) -> Panorama {
     let (w, h) = (p.width, p.height);
-    let mut blur = vec![f32::NAN; w * h];
-    blur.par_chunks_mut(w.max(1))
-        .enumerate()
-        .for_each(|(y, row)| {
-            if y == 0 || y + 1 >= h {
-                return;
+    let blur = interior_map(w, h, |x, y| {
+        let mut sum = 0.0f32;
+        for yy in y - 1..=y + 1 {
+            for xx in x - 1..=x + 1 {
+                sum += p.data[yy * w + xx];
             }
-            for (x, o) in row.iter_mut().enumerate().take(w.saturating_sub(1)).skip(1) {
-                let mut sum = 0.0f32;
-                for yy in y - 1..=y + 1 {
-                    for xx in x - 1..=x + 1 {
-                        sum += p.data[yy * w + xx];
-                    }
-                }
-                *o = sum / 9.0; // NaN when any neighbour is uncovered
-            }
-        });
-    let mut data = vec![f32::NAN; w * h];
-    data.par_chunks_mut(w.max(1))
-        .enumerate()
-        .for_each(|(y, row)| {
-            if y == 0 || y + 1 >= h {
-                return;
-            }
-            for (x, o) in row.iter_mut().enumerate().take(w.saturating_sub(1)).skip(1) {
-                let gx = blur[y * w + x + 1] - blur[y * w + x - 1];
-                let gy = blur[(y + 1) * w + x] - blur[(y - 1) * w + x];
-                *o = 0.5 * gx.hypot(gy);
-            }
-        });
+        }
+        sum / 9.0 // NaN when any neighbour is uncovered
+    });
+    let data = interior_map(w, h, |x, y| {
+        let gx = blur[y * w + x + 1] - blur[y * w + x - 1];
+        let gy = blur[(y + 1) * w + x] - blur[(y - 1) * w + x];
+        0.5 * gx.hypot(gy)
+    });
     Panorama {
         width: w,
         height: h,
         data,
     }
+}
+
+/// A `w x h` image with `f(x, y)` at every pixel that has all 8 neighbours, NaN on the border.
+fn interior_map(w: usize, h: usize, f: impl Fn(usize, usize) -> f32 + Sync) -> Vec<f32> {
+    let mut out = vec![f32::NAN; w * h];
+    out.par_chunks_mut(w.max(1))
+        .enumerate()
+        .filter(|(y, _)| *y > 0 && y + 1 < h)
+        .for_each(|(y, row)| {
+            for (x, o) in row.iter_mut().enumerate().take(w.saturating_sub(1)).skip(1) {
+                *o = f(x, y);
+            }
+        });
+    out
 }
 
 /// Registers panoramas of different modalities (the visible-light panorama

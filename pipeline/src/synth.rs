@@ -212,6 +212,49 @@ impl Default for SweepConfig {
     }
 }
 
+impl SweepConfig {
+    /// The stitcher's stress sweep: `frames` frames at 1.45 px per frame with
+    /// strong AGC (+-30 %, +-20 grey levels), fixed-pattern noise 4, noise 2
+    /// and jitter 4 px vertically, 1.5 px along the row.
+    pub fn strong(frames: usize, seed: u64) -> Self {
+        Self {
+            frames,
+            speed_px: 1.45,
+            agc_gain: 0.3,
+            agc_offset: 20.0,
+            fpn_sd: 4.0,
+            noise_sd: 2.0,
+            jitter_y_px: 4.0,
+            jitter_x_px: 1.5,
+            seed,
+            ..Self::default()
+        }
+    }
+}
+
+/// Least-squares fit `est ≈ a + b * truth`: returns `(b, max |est - a - b truth|)`,
+/// the scale and the largest departure in `est` units (divide by `|b|` for
+/// truth units). Scores a stitch's placement against the truth after the one
+/// offset and scale the issue allows.
+pub fn fit_offset_scale(truth: &[f64], est: &[f64]) -> (f64, f64) {
+    let n = truth.len() as f64;
+    let (mt, me) = (truth.iter().sum::<f64>() / n, est.iter().sum::<f64>() / n);
+    let stt: f64 = truth.iter().map(|t| (t - mt).powi(2)).sum();
+    let ste: f64 = truth
+        .iter()
+        .zip(est)
+        .map(|(t, e)| (t - mt) * (e - me))
+        .sum();
+    let b = ste / stt;
+    let a = me - b * mt;
+    let max = truth
+        .iter()
+        .zip(est)
+        .map(|(t, e)| (e - a - b * t).abs())
+        .fold(0.0, f64::max);
+    (b, max)
+}
+
 /// The truth of a sweep: where each frame's top-left corner sits in frame
 /// pixels of the scene (scene coordinates divided by `scene_px_per_frame_px`).
 #[derive(Debug, Clone, PartialEq)]

@@ -575,17 +575,6 @@ pub fn run_sysid(args: SysidArgs) -> anyhow::Result<ExitCode> {
             let model = sysid::qmarkov_cover_with(&data.u, &data.y, order, q, period, feedthrough)?;
             let era = sysid::era_with(&data.u, &data.y, order, period, feedthrough)?;
             let analytic = shi_c2d(&sys, hold, period, duty, Amplitude::UnitHeight)?;
-            let summary = |s: &StateSpace| -> anyhow::Result<Value> {
-                let p = s.try_poles()?;
-                let z = zeros::transmission_zeros(s)?;
-                Ok(json!({
-                    "poles": complex_json(&p),
-                    "poles_abs": p.iter().map(|v| v.norm()).collect::<Vec<_>>(),
-                    "zeros": complex_json(&z),
-                    "zeros_abs": z.iter().map(|v| v.norm()).collect::<Vec<_>>(),
-                    "minimum_phase": zeros::is_minimum_phase(s)?,
-                }))
-            };
             print_json(&json!({
                 "hold": hold.name(),
                 "period_s": period,
@@ -598,9 +587,9 @@ pub fn run_sysid(args: SysidArgs) -> anyhow::Result<ExitCode> {
                 "Bd": matrix_json(&model.b),
                 "Cd": matrix_json(&model.c),
                 "Dd": matrix_json(&model.d),
-                "identified": summary(&model)?,
-                "era": summary(&era)?,
-                "analytic": summary(&analytic)?,
+                "identified": model_summary(&model)?,
+                "era": model_summary(&era)?,
+                "analytic": model_summary(&analytic)?,
             }))?;
         }
         SysidCommand::Identify {
@@ -623,17 +612,6 @@ pub fn run_sysid(args: SysidArgs) -> anyhow::Result<ExitCode> {
             let q = q.unwrap_or(sysid::default_q(order));
             let model = sysid::qmarkov_cover_with(&u, &y, order, q, period, ft)?;
             let era = sysid::era_with(&u, &y, order, period, ft)?;
-            let summary = |s: &StateSpace| -> anyhow::Result<Value> {
-                let p = s.try_poles()?;
-                let z = zeros::transmission_zeros(s)?;
-                Ok(json!({
-                    "poles": complex_json(&p),
-                    "poles_abs": p.iter().map(|v| v.norm()).collect::<Vec<_>>(),
-                    "zeros": complex_json(&z),
-                    "zeros_abs": z.iter().map(|v| v.norm()).collect::<Vec<_>>(),
-                    "minimum_phase": zeros::is_minimum_phase(s)?,
-                }))
-            };
             print_json(&json!({
                 "samples": u.len(),
                 "period_s": period,
@@ -643,8 +621,8 @@ pub fn run_sysid(args: SysidArgs) -> anyhow::Result<ExitCode> {
                 "Bd": matrix_json(&model.b),
                 "Cd": matrix_json(&model.c),
                 "Dd": matrix_json(&model.d),
-                "identified": summary(&model)?,
-                "era": summary(&era)?,
+                "identified": model_summary(&model)?,
+                "era": model_summary(&era)?,
             }))?;
         }
     }
@@ -711,6 +689,20 @@ fn matrix_json(m: &DMatrix<f64>) -> Value {
             .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect::<Vec<_>>())
             .collect::<Vec<_>>()
     )
+}
+
+/// Poles, zeros (with their magnitudes) and minimum phase of an identified or
+/// analytic discrete model, as printed by `sysid`.
+fn model_summary(s: &StateSpace) -> anyhow::Result<Value> {
+    let p = s.try_poles()?;
+    let z = zeros::transmission_zeros(s)?;
+    Ok(json!({
+        "poles": complex_json(&p),
+        "poles_abs": p.iter().map(|v| v.norm()).collect::<Vec<_>>(),
+        "zeros": complex_json(&z),
+        "zeros_abs": z.iter().map(|v| v.norm()).collect::<Vec<_>>(),
+        "minimum_phase": zeros::is_minimum_phase(s)?,
+    }))
 }
 
 fn complex_json(v: &[Complex64]) -> Value {

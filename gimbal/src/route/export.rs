@@ -793,11 +793,16 @@ mod tests {
     use approx::assert_relative_eq;
     use std::path::Path;
 
-    fn plans() -> Result<Vec<Plan>, Error> {
-        let o = Orchard::new(
+    /// The bundled example orchard.
+    fn orchard() -> Result<Orchard, Error> {
+        Orchard::new(
             OrchardConfig::from_toml(include_str!("../../data/ORCHARD.toml"), "t")?,
             Path::new("."),
-        )?;
+        )
+    }
+
+    fn plans() -> Result<Vec<Plan>, Error> {
+        let o = orchard()?;
         let flags = [("B", 3), ("B", 4), ("E", 9), ("H", 1)].map(|(r, k)| SectionRef {
             row: r.into(),
             section: k,
@@ -881,10 +886,7 @@ mod tests {
 
     #[test]
     fn kml_and_geojson_round_trip() -> Result<(), Error> {
-        let o = Orchard::new(
-            OrchardConfig::from_toml(include_str!("../../data/ORCHARD.toml"), "t")?,
-            Path::new("."),
-        )?;
+        let o = orchard()?;
         for p in plans()? {
             for s in &p.sorties {
                 let c = read_kml_coordinates(&kml(&p, s))?;
@@ -916,10 +918,7 @@ mod tests {
 
     #[test]
     fn thermal_manifest_names_the_section_emitters() -> Result<(), Error> {
-        let o = Orchard::new(
-            OrchardConfig::from_toml(include_str!("../../data/ORCHARD.toml"), "t")?,
-            Path::new("."),
-        )?;
+        let o = orchard()?;
         for p in plans()? {
             for s in &p.sorties {
                 let text = thermal_manifest(&p, &o, s);

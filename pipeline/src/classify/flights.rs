@@ -19,13 +19,10 @@ use orchard_datasets::formats::{Manifest, Report, ReportRow, Truth};
 use super::*;
 use crate::eval::{Evaluation, evaluate};
 use crate::geometry::RowGeometry;
+use crate::inspect::to_array;
 use crate::panorama::Panorama;
 use crate::register::{RegisterConfig, register};
 use crate::stitch::{StitchConfig, stitch_video};
-
-fn to_array(p: &Panorama) -> Array2<f32> {
-    Array2::from_shape_vec((p.height, p.width), p.data.clone()).expect("panorama shape")
-}
 
 /// Registered (inspection, baseline, clear) panoramas and the row geometry of
 /// the flight's first row, from the cache or stitched and registered now.
@@ -45,13 +42,13 @@ fn prepare(dir: &Path, manifest: &Manifest) -> Result<Prepared, Error> {
             .filter_map(|t| t.parse().ok())
             .collect();
         let clear = if row.clear.is_some() {
-            Some(to_array(&Panorama::read_tiff(&cc)?))
+            Some(to_array(&Panorama::read_tiff(&cc)?)?)
         } else {
             None
         };
         return Ok((
-            to_array(&Panorama::read_tiff(&ci)?),
-            to_array(&Panorama::read_tiff(&cb)?),
+            to_array(&Panorama::read_tiff(&ci)?)?,
+            to_array(&Panorama::read_tiff(&cb)?)?,
             clear,
             v[0],
             v[1],
@@ -80,7 +77,7 @@ fn prepare(dir: &Path, manifest: &Manifest) -> Result<Prepared, Error> {
             let reg_c = register(&cl.panorama, &insp.panorama, &RegisterConfig::default())?;
             let p = reg_c.resample(&cl.panorama);
             p.write_tiff(&cc)?;
-            Some(to_array(&p))
+            Some(to_array(&p)?)
         }
         None => None,
     };
@@ -88,8 +85,8 @@ fn prepare(dir: &Path, manifest: &Manifest) -> Result<Prepared, Error> {
     baseline.write_tiff(&cb)?;
     std::fs::write(&cg, format!("{} {}\n", geo.ft_per_px, geo.x0_px))?;
     Ok((
-        to_array(&insp.panorama),
-        to_array(&baseline),
+        to_array(&insp.panorama)?,
+        to_array(&baseline)?,
         clear,
         geo.ft_per_px,
         geo.x0_px,

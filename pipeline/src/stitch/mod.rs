@@ -504,7 +504,6 @@ fn decode(
         every = every.max(need.div_ceil(config.full_frame_budget_bytes.max(1)));
     }
     let mut small = Vec::with_capacity((total as usize).div_ceil(MOTION_STRIDE) + 1);
-    let mut last_small_src: Option<(usize, Vec<u8>)> = None;
     let mut times = Vec::with_capacity(total as usize);
     let mut flat = FlatField::new(sw, sh);
     let mut full: Vec<(usize, Vec<u8>)> = Vec::new();
@@ -515,31 +514,27 @@ fn decode(
         height: h,
         data: Vec::new(),
     };
+    // The latest frame when `full` does not hold it (so the last frame of the
+    // video is always at hand).
     let mut last: Option<(usize, Vec<u8>)> = None;
     while reader.next_frame_into(&mut frame)? {
         if frame.index.is_multiple_of(MOTION_STRIDE) {
             let (s, _, _) = box_downsample(&frame.data, w, h, factor);
             flat.add(&centred(&s));
             small.push((frame.index, s));
-            last_small_src = None;
-        } else {
-            match &mut last_small_src {
-                Some((i, buf)) => {
-                    *i = frame.index;
-                    buf.copy_from_slice(&frame.data);
-                }
-                None => last_small_src = Some((frame.index, frame.data.clone())),
-            }
         }
         times.push(frame.t_s);
         if frame.index.is_multiple_of(every) {
             full.push((frame.index, frame.data.clone()));
+            last = None;
             if full.len() * frame_bytes > config.full_frame_budget_bytes {
                 // Unknown length and over budget: keep every other candidate.
                 every *= 2;
                 full.retain(|(i, _)| i % every == 0);
+                if full.last().map(|f| f.0) != Some(frame.index) {
+                    last = Some((frame.index, frame.data.clone()));
+                }
             }
-            last = None;
         } else {
             match &mut last {
                 Some((i, buf)) => {
@@ -553,15 +548,17 @@ fn decode(
             progress(frame.index as u64 + 1, total);
         }
     }
-    if let Some((i, data)) = last_small_src {
-        // The last frame always gets its own motion estimate.
-        let (s, _, _) = box_downsample(&data, w, h, factor);
-        flat.add(&centred(&s));
-        small.push((i, s));
-    }
     progress(times.len() as u64, total.max(times.len() as u64));
+    // The last frame always gets its own motion estimate and is kept at full
+    // resolution (coverage of the row's end).
+    if let Some((i, data)) = last.as_ref().or(full.last())
+        && !i.is_multiple_of(MOTION_STRIDE)
+    {
+        let (s, _, _) = box_downsample(data, w, h, factor);
+        flat.add(&centred(&s));
+        small.push((*i, s));
+    }
     if let Some(l) = last {
-        // The last frame is always available at full resolution (coverage of the row's end).
         full.push(l);
     }
     Ok(Decoded {

@@ -1,7 +1,7 @@
 //! Stitching sweeps with known motion: a procedural canopy and a real photograph.
 
 use super::*;
-use crate::synth::{Scene, SweepConfig, SweepTruth, sweep_video};
+use crate::synth::{Scene, SweepConfig, SweepTruth, fit_offset_scale, sweep_video};
 
 /// The bound on the along-row error of the frame centres, feet.
 const MAX_ALONG_ROW_ERR_FT: f64 = 0.5;
@@ -9,26 +9,6 @@ const MAX_ALONG_ROW_ERR_FT: f64 = 0.5;
 const FT_PER_PX_336: f64 = 0.049_311;
 /// The bound on the scale error.
 const MAX_SCALE_ERR: f64 = 0.01;
-
-/// Offset + scale least-squares fit of `est ≈ a + b * truth`; returns (b, max |residual|).
-fn fit_offset_scale(truth: &[f64], est: &[f64]) -> (f64, f64) {
-    let n = truth.len() as f64;
-    let (mt, me) = (truth.iter().sum::<f64>() / n, est.iter().sum::<f64>() / n);
-    let stt: f64 = truth.iter().map(|t| (t - mt).powi(2)).sum();
-    let ste: f64 = truth
-        .iter()
-        .zip(est)
-        .map(|(t, e)| (t - mt) * (e - me))
-        .sum();
-    let b = ste / stt;
-    let a = me - b * mt;
-    let max = truth
-        .iter()
-        .zip(est)
-        .map(|(t, e)| (e - a - b * t).abs())
-        .fold(0.0, f64::max);
-    (b, max)
-}
 
 struct Scored {
     scale: f64,
@@ -142,18 +122,7 @@ fn run_with(
 #[test]
 fn procedural_canopy_with_strong_agc_fpn_and_jitter() -> Result<(), Error> {
     let scene = Scene::canopy(1400, 300, 7);
-    let cfg = SweepConfig {
-        frames: 700,
-        speed_px: 1.45,
-        agc_gain: 0.3,
-        agc_offset: 20.0,
-        fpn_sd: 4.0,
-        noise_sd: 2.0,
-        jitter_y_px: 4.0,
-        jitter_x_px: 1.5,
-        seed: 11,
-        ..SweepConfig::default()
-    };
+    let cfg = SweepConfig::strong(700, 11);
     let (res, s) = run(&scene, &cfg, Direction::Forward)?;
     eprintln!(
         "procedural canopy: scale {:.4}, max {:.2} px, vertical {:.2} px, grey RMS {:.2}, rotation max {:.3} deg",
@@ -477,18 +446,7 @@ fn feature_and_phase_links_fall_back_and_check_each_other() {
 #[test]
 fn feature_links_stitch_a_procedural_canopy_within_the_bounds() -> Result<(), Error> {
     let scene = Scene::canopy(1000, 300, 5);
-    let cfg = SweepConfig {
-        frames: 400,
-        speed_px: 1.45,
-        agc_gain: 0.3,
-        agc_offset: 20.0,
-        fpn_sd: 4.0,
-        noise_sd: 2.0,
-        jitter_y_px: 4.0,
-        jitter_x_px: 1.5,
-        seed: 13,
-        ..SweepConfig::default()
-    };
+    let cfg = SweepConfig::strong(400, 13);
     let (res, s) = run_with(&scene, &cfg, Direction::Forward, true)?;
     eprintln!(
         "feature sweep: scale {:.4}, max {:.2} px, links {:?}",
