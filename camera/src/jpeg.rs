@@ -64,7 +64,10 @@ pub(crate) fn segments<'a>(bytes: &'a [u8], path: &Path) -> Result<Segments<'a>,
     let mut pos = 2usize;
     loop {
         // Skip fill bytes before a marker.
-        while pos < bytes.len() && bytes[pos] == 0xFF && pos + 1 < bytes.len() && bytes[pos + 1] == 0xFF
+        while pos < bytes.len()
+            && bytes[pos] == 0xFF
+            && pos + 1 < bytes.len()
+            && bytes[pos + 1] == 0xFF
         {
             pos += 1;
         }
@@ -78,7 +81,10 @@ pub(crate) fn segments<'a>(bytes: &'a [u8], path: &Path) -> Result<Segments<'a>,
             return Err(Error::Invalid {
                 path: path.to_path_buf(),
                 what: "JPEG",
-                reason: format!("expected a marker at byte {pos}, found 0x{:02x}", bytes[pos]),
+                reason: format!(
+                    "expected a marker at byte {pos}, found 0x{:02x}",
+                    bytes[pos]
+                ),
             });
         }
         let marker = bytes[pos + 1];
@@ -96,7 +102,10 @@ pub(crate) fn segments<'a>(bytes: &'a [u8], path: &Path) -> Result<Segments<'a>,
         if pos + 2 > bytes.len() {
             return Err(Error::Truncated {
                 path: path.to_path_buf(),
-                what: format!("JPEG segment 0xFF{marker:02X} at byte {} has no length", pos - 2),
+                what: format!(
+                    "JPEG segment 0xFF{marker:02X} at byte {} has no length",
+                    pos - 2
+                ),
             });
         }
         let len = usize::from(u16::from_be_bytes([bytes[pos], bytes[pos + 1]]));
@@ -104,7 +113,10 @@ pub(crate) fn segments<'a>(bytes: &'a [u8], path: &Path) -> Result<Segments<'a>,
             return Err(Error::Invalid {
                 path: path.to_path_buf(),
                 what: "JPEG",
-                reason: format!("segment 0xFF{marker:02X} at byte {} has length {len}", pos - 2),
+                reason: format!(
+                    "segment 0xFF{marker:02X} at byte {} has length {len}",
+                    pos - 2
+                ),
             });
         }
         let end = pos + len;

@@ -26,5 +26,14 @@
 pub mod error;
 pub use error::Error;
 
+pub mod exif;
 mod jpeg;
+pub mod palette;
+pub mod radiometry;
 pub mod srt;
+pub mod stills;
+
+pub use radiometry::{
+    Format, RadiometricFrame, RadiometryOptions, Unit, read_radiometric, read_radiometric_with,
+};
+pub use stills::list_stills;

@@ -555,11 +555,16 @@ pub fn parse_srt(text: &str, path: &Path, options: &SrtOptions) -> Result<Track,
             cues.pop();
         }
     }
-    if let Some((li, last)) = lines.iter().enumerate().rev().find(|(_, l)| !l.trim().is_empty()) {
+    if let Some((li, last)) = lines
+        .iter()
+        .enumerate()
+        .rev()
+        .find(|(_, l)| !l.trim().is_empty())
+    {
         let l = last.trim();
         let cut_timing = l.contains("-->") && parse_timing(l).is_none();
-        let cut_index = l.chars().all(|c| c.is_ascii_digit())
-            && timings.last().is_some_and(|t| t.0 < li);
+        let cut_index =
+            l.chars().all(|c| c.is_ascii_digit()) && timings.last().is_some_and(|t| t.0 < li);
         if cut_timing || cut_index {
             warnings.push(format!(
                 "{name}: the file ends half-way through a cue after t = {:.3} s (last line `{l}`)",
@@ -646,7 +651,9 @@ pub fn parse_srt(text: &str, path: &Path, options: &SrtOptions) -> Result<Track,
         });
     }
     if dialect == Dialect::NoPosition {
-        warnings.push(format!("{name}: no cue carries a position (camera settings only)"));
+        warnings.push(format!(
+            "{name}: no cue carries a position (camera settings only)"
+        ));
     } else if no_fix > 0 {
         warnings.push(format!(
             "{name}: {no_fix} of {} records have no position fix (N/A, 0,0 in ATTI mode, or out of range)",
@@ -742,10 +749,14 @@ pub fn match_frames(track: &Track, frame_times_s: &[f64]) -> FrameMatch {
         ));
     }
     if before > 0 {
-        warnings.push(format!("{name}: {before} frame(s) come before the first record"));
+        warnings.push(format!(
+            "{name}: {before} frame(s) come before the first record"
+        ));
     }
     if after > 0 {
-        warnings.push(format!("{name}: {after} frame(s) come after the last record"));
+        warnings.push(format!(
+            "{name}: {after} frame(s) come after the last record"
+        ));
     }
     FrameMatch { record, warnings }
 }
@@ -789,30 +800,50 @@ mod tests {
             "1\n00:00:00,000 --> 00:00:01,000\n[latitude: 0.000000] [longitude: 0.000000] [rel_alt: 1.0 abs_alt: 2.0]\n\n\
              2\n00:00:01,000 --> 00:00:02,000\n[latitude: N/A] [longitude: N/A] [rel_alt: 1.0 abs_alt: 2.0]\n",
         )?;
-        assert!(t.records.iter().all(|r| r.lat_deg.is_none() && r.lon_deg.is_none()));
+        assert!(
+            t.records
+                .iter()
+                .all(|r| r.lat_deg.is_none() && r.lon_deg.is_none())
+        );
         assert_eq!(t.records[1].rel_alt_m, Some(1.0));
-        assert!(t.warnings.iter().any(|w| w.contains("2 of 2 records have no position")));
+        assert!(
+            t.warnings
+                .iter()
+                .any(|w| w.contains("2 of 2 records have no position"))
+        );
         Ok(())
     }
 
     #[test]
     fn gps_order_from_magnitude_and_dialect() -> Result<(), Error> {
         // Longitude > 90 first: lon-first whatever the dialect.
-        let t = parse("1\n00:00:00,000 --> 00:00:01,000\nGPS(149.0251,-20.2533,16) BAROMETER:1.9\n")?;
+        let t =
+            parse("1\n00:00:00,000 --> 00:00:01,000\nGPS(149.0251,-20.2533,16) BAROMETER:1.9\n")?;
         assert_eq!(t.records[0].lat_deg, Some(-20.2533));
         assert_eq!(t.records[0].lon_deg, Some(149.0251));
         assert_eq!(t.records[0].rel_alt_m, Some(1.9));
         // Ambiguous values: the M300 dialect is lat-first ...
-        let t = parse("1\n00:00:00,000 --> 00:00:01,000\n2022.06.21 16:06:17\nGPS(36.6146,-6.1120,0.0M) BAROMETER:0.3M\n")?;
+        let t = parse(
+            "1\n00:00:00,000 --> 00:00:01,000\n2022.06.21 16:06:17\nGPS(36.6146,-6.1120,0.0M) BAROMETER:0.3M\n",
+        )?;
         assert_eq!(t.dialect, Dialect::GpsBarometer);
-        assert_eq!((t.records[0].lat_deg, t.records[0].lon_deg), (Some(36.6146), Some(-6.112)));
-        assert_eq!(t.records[0].captured_at.as_deref(), Some("2022-06-21T16:06:17"));
+        assert_eq!(
+            (t.records[0].lat_deg, t.records[0].lon_deg),
+            (Some(36.6146), Some(-6.112))
+        );
+        assert_eq!(
+            t.records[0].captured_at.as_deref(),
+            Some("2022-06-21T16:06:17")
+        );
         // ... the 2017 HOME dialect lon-first.
         let t = parse(
             "1\n00:00:01,000 --> 00:00:02,000\nHOME(-58.4563,-34.7386) 2017.07.03 10:15:03\nGPS(-58.4563,-34.7383,19) BAROMETER:20.1\n",
         )?;
         assert_eq!(t.dialect, Dialect::HomeGps);
-        assert_eq!((t.records[0].lat_deg, t.records[0].lon_deg), (Some(-34.7383), Some(-58.4563)));
+        assert_eq!(
+            (t.records[0].lat_deg, t.records[0].lon_deg),
+            (Some(-34.7383), Some(-58.4563))
+        );
         Ok(())
     }
 
@@ -826,7 +857,10 @@ mod tests {
         assert_eq!((r.lat_deg, r.lon_deg), (Some(-34.237922), Some(-58.851745)));
         assert_eq!(r.rel_alt_m, Some(85.8));
         assert_eq!(r.abs_alt_m, Some(15.0));
-        assert_eq!((r.gimbal_pitch_deg, r.gimbal_roll_deg, r.gimbal_yaw_deg), (Some(-24.4), Some(0.0), Some(110.4)));
+        assert_eq!(
+            (r.gimbal_pitch_deg, r.gimbal_roll_deg, r.gimbal_yaw_deg),
+            (Some(-24.4), Some(0.0), Some(110.4))
+        );
         Ok(())
     }
 
@@ -836,14 +870,23 @@ mod tests {
             "1\n00:00:02,000 --> 00:00:03,000\nGPS(1.0,2.0,3)\n\n2\n00:00:01,000 --> 00:00:02,000\nGPS(1.1,2.1,3)\n",
         )?;
         assert_eq!(t.records[0].t_s, 1.0);
-        assert!(t.warnings.iter().any(|w| w.starts_with("t.SRT: times out of order")), "{:?}", t.warnings);
+        assert!(
+            t.warnings
+                .iter()
+                .any(|w| w.starts_with("t.SRT: times out of order")),
+            "{:?}",
+            t.warnings
+        );
         Ok(())
     }
 
     #[test]
     fn empty_and_foreign_text_are_errors() {
         assert!(matches!(parse(""), Err(Error::NoTelemetry { .. })));
-        assert!(matches!(parse("hello\nworld\n"), Err(Error::NoTelemetry { .. })));
+        assert!(matches!(
+            parse("hello\nworld\n"),
+            Err(Error::NoTelemetry { .. })
+        ));
     }
 
     #[test]

@@ -27,7 +27,8 @@ pub const DJI_TSDK_ENV: &str = "ORCHARD_DJI_TSDK";
 
 /// Sensor sizes tried when the raw byte count matches neither the preview
 /// nor half of it.
-const SENSOR_SIZES: [(u32, u32); 5] = [(640, 512), (1280, 1024), (320, 256), (640, 480), (160, 120)];
+const SENSOR_SIZES: [(u32, u32); 5] =
+    [(640, 512), (1280, 1024), (320, 256), (640, 480), (160, 120)];
 
 /// Measurement parameters of an H20T-style APP4 block.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -125,7 +126,11 @@ pub(crate) fn read(segs: &Segments<'_>, path: &Path) -> Result<DjiData, Error> {
             if n < need && n > half {
                 return Err(Error::Truncated {
                     path: path.to_path_buf(),
-                    what: format!("DJI thermal data has {} bytes, a {w}x{h} raw needs {}", data.len(), need * 2),
+                    what: format!(
+                        "DJI thermal data has {} bytes, a {w}x{h} raw needs {}",
+                        data.len(),
+                        need * 2
+                    ),
                 });
             }
         }
@@ -162,7 +167,9 @@ fn read_h20t_params(d: &[u8]) -> Option<DjiParams> {
         return None;
     }
     let u16_at = |at: usize| -> Option<f64> {
-        Some(f64::from(u16::from_le_bytes(d.get(at..at + 2)?.try_into().ok()?)))
+        Some(f64::from(u16::from_le_bytes(
+            d.get(at..at + 2)?.try_into().ok()?,
+        )))
     };
     Some(DjiParams {
         object_distance_m: u16_at(0x44)?,

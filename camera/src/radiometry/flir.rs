@@ -168,8 +168,14 @@ impl FlirModel {
     /// Checks the parameters are physical.
     pub(crate) fn validate(&self) -> Result<(), String> {
         let checks = [
-            (self.emissivity > 0.0 && self.emissivity <= 1.0, "emissivity must be in (0, 1]"),
-            (self.object_distance_m >= 0.0, "object distance must be >= 0"),
+            (
+                self.emissivity > 0.0 && self.emissivity <= 1.0,
+                "emissivity must be in (0, 1]",
+            ),
+            (
+                self.object_distance_m >= 0.0,
+                "object distance must be >= 0",
+            ),
             (
                 self.ir_window_transmission > 0.0 && self.ir_window_transmission <= 1.0,
                 "IR window transmission must be in (0, 1]",
@@ -178,7 +184,10 @@ impl FlirModel {
                 (0.0..=1.0).contains(&self.relative_humidity),
                 "relative humidity must be a fraction in [0, 1]",
             ),
-            (self.planck.r2 != 0.0 && self.planck.b > 0.0, "Planck R2/B invalid"),
+            (
+                self.planck.r2 != 0.0 && self.planck.b > 0.0,
+                "Planck R2/B invalid",
+            ),
         ];
         match checks.iter().find(|c| !c.0) {
             Some(c) => Err(c.1.to_string()),
@@ -200,11 +209,19 @@ impl Rd<'_> {
     }
     fn u16(&self, at: usize) -> Option<u16> {
         let a = self.bytes::<2>(at)?;
-        Some(if self.be { u16::from_be_bytes(a) } else { u16::from_le_bytes(a) })
+        Some(if self.be {
+            u16::from_be_bytes(a)
+        } else {
+            u16::from_le_bytes(a)
+        })
     }
     fn u32(&self, at: usize) -> Option<u32> {
         let a = self.bytes::<4>(at)?;
-        Some(if self.be { u32::from_be_bytes(a) } else { u32::from_le_bytes(a) })
+        Some(if self.be {
+            u32::from_be_bytes(a)
+        } else {
+            u32::from_le_bytes(a)
+        })
     }
     fn i32(&self, at: usize) -> Option<i32> {
         self.u32(at).map(|v| v as i32)
@@ -297,7 +314,10 @@ pub(crate) fn read(segs: &Segments<'_>, path: &Path) -> Result<FlirData, Error> 
         what,
     };
     if fff.len() < 0x40 {
-        return Err(truncated(format!("FLIR FFF header needs 64 bytes, {} found", fff.len())));
+        return Err(truncated(format!(
+            "FLIR FFF header needs 64 bytes, {} found",
+            fff.len()
+        )));
     }
     if !(fff.starts_with(b"FFF\0") || fff.starts_with(b"AFF\0")) {
         return Err(invalid("no FFF\\0 magic".into()));
@@ -396,13 +416,14 @@ fn read_raw(rec: &[u8], path: &Path) -> Result<(u32, u32, Vec<u16>, &'static str
     let data = rec.get(0x20..).unwrap_or(&[]);
     let n = (w * h) as usize;
     if data.starts_with(b"\x89PNG\r\n\x1a\n") {
-        let img = image::load_from_memory_with_format(data, image::ImageFormat::Png).map_err(|e| {
-            Error::Decode {
-                path: path.to_path_buf(),
-                format: "FLIR raw PNG",
-                message: e.to_string(),
-            }
-        })?;
+        let img =
+            image::load_from_memory_with_format(data, image::ImageFormat::Png).map_err(|e| {
+                Error::Decode {
+                    path: path.to_path_buf(),
+                    format: "FLIR raw PNG",
+                    message: e.to_string(),
+                }
+            })?;
         let v = img.to_luma16().into_raw();
         if v.len() != n {
             return Err(Error::Invalid {
@@ -412,11 +433,13 @@ fn read_raw(rec: &[u8], path: &Path) -> Result<(u32, u32, Vec<u16>, &'static str
             });
         }
         let swapped: Vec<u16> = v.iter().map(|x| x.swap_bytes()).collect();
-        return Ok(if roughness(&swapped, w as usize) < roughness(&v, w as usize) {
-            (w, h, swapped, "png-swapped")
-        } else {
-            (w, h, v, "png")
-        });
+        return Ok(
+            if roughness(&swapped, w as usize) < roughness(&v, w as usize) {
+                (w, h, swapped, "png-swapped")
+            } else {
+                (w, h, v, "png")
+            },
+        );
     }
     if data.len() < n * 2 {
         return Err(truncated(format!(
@@ -481,7 +504,13 @@ mod tests {
     /// A model whose corrections vanish: E = 1, no distance, no window.
     fn ideal() -> FlirModel {
         FlirModel {
-            planck: Planck { r1: 17096.453, r2: 0.046582058, b: 1428.0, f: 1.0, o: -267.0 },
+            planck: Planck {
+                r1: 17096.453,
+                r2: 0.046582058,
+                b: 1428.0,
+                f: 1.0,
+                o: -267.0,
+            },
             atmosphere: AtmosphericConstants {
                 alpha1: 0.006569,
                 alpha2: 0.012620,

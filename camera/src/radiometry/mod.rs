@@ -281,7 +281,10 @@ impl RadiometricFrame {
                 ));
             }
         } else {
-            self.warnings.push(format!("{}: no finite value in the image", self.source.display()));
+            self.warnings.push(format!(
+                "{}: no finite value in the image",
+                self.source.display()
+            ));
         }
     }
 }
@@ -492,7 +495,10 @@ const UNIT_TAG: &str = "orchard unit=";
 
 fn unit_from_description(s: &str) -> Option<Unit> {
     let rest = &s[s.find(UNIT_TAG)? + UNIT_TAG.len()..];
-    let name: String = rest.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+    let name: String = rest
+        .chars()
+        .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+        .collect();
     [Unit::DegC, Unit::DegF, Unit::RawCounts, Unit::Grey]
         .into_iter()
         .find(|u| u.name() == name)
@@ -507,7 +513,9 @@ fn frame_from_counts(
 ) -> RadiometricFrame {
     let (data, unit) = match options.scale {
         Some(s) => (
-            raw.iter().map(|&v| (s.gain * f64::from(v) + s.offset) as f32).collect(),
+            raw.iter()
+                .map(|&v| (s.gain * f64::from(v) + s.offset) as f32)
+                .collect(),
             s.unit,
         ),
         None => (raw.iter().map(|&v| f32::from(v)).collect(), Unit::RawCounts),
@@ -529,11 +537,18 @@ fn frame_from_counts(
     }
 }
 
-fn read_tiff(bytes: &[u8], path: &Path, options: &RadiometryOptions) -> Result<RadiometricFrame, Error> {
+fn read_tiff(
+    bytes: &[u8],
+    path: &Path,
+    options: &RadiometryOptions,
+) -> Result<RadiometricFrame, Error> {
     use tiff::decoder::{Decoder, DecodingResult};
     let dec_err = |e: tiff::TiffError| {
         let message = e.to_string();
-        if message.contains("end of file") || message.contains("UnexpectedEof") || message.contains("failed to fill") {
+        if message.contains("end of file")
+            || message.contains("UnexpectedEof")
+            || message.contains("failed to fill")
+        {
             Error::Truncated {
                 path: path.to_path_buf(),
                 what: format!("TIFF image data ({message})"),
@@ -552,10 +567,14 @@ fn read_tiff(bytes: &[u8], path: &Path, options: &RadiometryOptions) -> Result<R
     if !matches!(ct, tiff::ColorType::Gray(_)) {
         return Err(Error::Unsupported {
             path: path.to_path_buf(),
-            reason: format!("a {ct:?} TIFF: radiometric TIFFs have one grey band (a colour TIFF is a palette rendering)"),
+            reason: format!(
+                "a {ct:?} TIFF: radiometric TIFFs have one grey band (a colour TIFF is a palette rendering)"
+            ),
         });
     }
-    let description = dec.get_tag_ascii_string(tiff::tags::Tag::ImageDescription).ok();
+    let description = dec
+        .get_tag_ascii_string(tiff::tags::Tag::ImageDescription)
+        .ok();
     let img = dec.read_image().map_err(dec_err)?;
     let n = (w as usize) * (h as usize);
     let float_frame = |data: Vec<f32>| {
@@ -580,7 +599,13 @@ fn read_tiff(bytes: &[u8], path: &Path, options: &RadiometryOptions) -> Result<R
     let frame = match img {
         DecodingResult::U16(v) => frame_from_counts(path, Format::Tiff, (w, h), v, options),
         DecodingResult::U8(v) => {
-            let mut f = frame_from_counts(path, Format::Tiff, (w, h), v.iter().map(|&x| u16::from(x)).collect(), &RadiometryOptions::default());
+            let mut f = frame_from_counts(
+                path,
+                Format::Tiff,
+                (w, h),
+                v.iter().map(|&x| u16::from(x)).collect(),
+                &RadiometryOptions::default(),
+            );
             f.unit = Unit::Grey;
             f.raw = None;
             f
@@ -604,7 +629,11 @@ fn read_tiff(bytes: &[u8], path: &Path, options: &RadiometryOptions) -> Result<R
     Ok(frame)
 }
 
-fn read_png(bytes: &[u8], path: &Path, options: &RadiometryOptions) -> Result<RadiometricFrame, Error> {
+fn read_png(
+    bytes: &[u8],
+    path: &Path,
+    options: &RadiometryOptions,
+) -> Result<RadiometricFrame, Error> {
     let img = image::load_from_memory_with_format(bytes, image::ImageFormat::Png).map_err(|e| {
         let message = e.to_string();
         if message.to_ascii_lowercase().contains("eof") || message.contains("end of") {
@@ -622,9 +651,21 @@ fn read_png(bytes: &[u8], path: &Path, options: &RadiometryOptions) -> Result<Ra
     })?;
     let (w, h) = (img.width(), img.height());
     match img {
-        image::DynamicImage::ImageLuma16(b) => Ok(frame_from_counts(path, Format::Png, (w, h), b.into_raw(), options)),
+        image::DynamicImage::ImageLuma16(b) => Ok(frame_from_counts(
+            path,
+            Format::Png,
+            (w, h),
+            b.into_raw(),
+            options,
+        )),
         image::DynamicImage::ImageLuma8(b) => {
-            let mut f = frame_from_counts(path, Format::Png, (w, h), b.into_raw().into_iter().map(u16::from).collect(), &RadiometryOptions::default());
+            let mut f = frame_from_counts(
+                path,
+                Format::Png,
+                (w, h),
+                b.into_raw().into_iter().map(u16::from).collect(),
+                &RadiometryOptions::default(),
+            );
             f.unit = Unit::Grey;
             f.raw = None;
             Ok(f)
@@ -655,11 +696,17 @@ pub fn write_tiff_f32(path: &Path, frame: &RadiometricFrame) -> Result<(), Error
     let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
     let mut w = std::io::BufWriter::new(file);
     let mut enc = TiffEncoder::new(&mut w).map_err(enc_err)?;
-    let mut img = enc.new_image::<Gray32Float>(frame.width, frame.height).map_err(enc_err)?;
+    let mut img = enc
+        .new_image::<Gray32Float>(frame.width, frame.height)
+        .map_err(enc_err)?;
     let desc = format!(
         "{UNIT_TAG}{} source={}",
         frame.unit.name(),
-        frame.source.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+        frame
+            .source
+            .file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default()
     );
     img.encoder()
         .write_tag(tiff::tags::Tag::ImageDescription, desc.as_str())
@@ -675,8 +722,14 @@ mod tests {
 
     #[test]
     fn unit_tag_round_trip() {
-        assert_eq!(unit_from_description("orchard unit=degF source=a.jpg"), Some(Unit::DegF));
-        assert_eq!(unit_from_description("orchard unit=raw_counts"), Some(Unit::RawCounts));
+        assert_eq!(
+            unit_from_description("orchard unit=degF source=a.jpg"),
+            Some(Unit::DegF)
+        );
+        assert_eq!(
+            unit_from_description("orchard unit=raw_counts"),
+            Some(Unit::RawCounts)
+        );
         assert_eq!(unit_from_description("FLIR"), None);
     }
 
@@ -710,8 +763,9 @@ mod tests {
         let dir = tempfile::tempdir()?;
         let p = dir.path().join("t.png");
         // 300 K = 7500 counts at 0.04 K/count.
-        let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(2, 1, vec![7500, 7525])
-            .ok_or("buffer")?;
+        let img =
+            image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(2, 1, vec![7500, 7525])
+                .ok_or("buffer")?;
         img.save(&p)?;
         let opts = RadiometryOptions {
             scale: Some(LinearScale::FLIR_TLINEAR_HIGH_RES),
@@ -719,7 +773,11 @@ mod tests {
         };
         let f = read_radiometric_with(&p, &opts)?;
         assert_eq!(f.unit, Unit::DegC);
-        assert!((f.data[0] - 26.85).abs() < 1e-4 && (f.data[1] - 27.85).abs() < 1e-4, "{:?}", f.data);
+        assert!(
+            (f.data[0] - 26.85).abs() < 1e-4 && (f.data[1] - 27.85).abs() < 1e-4,
+            "{:?}",
+            f.data
+        );
         let raw = read_radiometric(&p)?;
         assert_eq!(raw.unit, Unit::RawCounts);
         assert_eq!(raw.data, vec![7500.0, 7525.0]);
