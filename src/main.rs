@@ -56,6 +56,12 @@ enum Command {
     /// 3-axis camera gimbal: simulate, auto-tune, track trees.
     #[cfg(feature = "gimbal")]
     Gimbal(cmd::gimbal::GimbalArgs),
+    /// One radiometric still to a float TIFF of temperatures (or raw counts).
+    #[cfg(feature = "camera")]
+    Radiometry(cmd::camera::RadiometryArgs),
+    /// Per-frame telemetry of a DJI .SRT, a video with its .SRT, or stills (EXIF/XMP).
+    #[cfg(feature = "camera")]
+    Telemetry(cmd::camera::TelemetryArgs),
     /// Orchard flight route planner.
     #[cfg(feature = "gimbal")]
     Route(cmd::route::RouteArgs),
@@ -88,6 +94,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Segway(a) => cmd::sip::run_segway(a),
         #[cfg(feature = "gimbal")]
         Command::Gimbal(a) => cmd::gimbal::run(a),
+        #[cfg(feature = "camera")]
+        Command::Radiometry(a) => cmd::camera::run_radiometry(a),
+        #[cfg(feature = "camera")]
+        Command::Telemetry(a) => cmd::camera::run_telemetry(a),
         #[cfg(feature = "gimbal")]
         Command::Route(a) => cmd::route::run_route(a),
         #[cfg(feature = "gimbal")]

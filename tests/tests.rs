@@ -24,3 +24,6 @@ mod gimbal;
 // Route planner and in-line alarms (`orchard route|inline`).
 #[cfg(feature = "gimbal")]
 mod route;
+// Real camera files: radiometry and telemetry (`orchard radiometry|telemetry`).
+#[cfg(feature = "camera")]
+mod camera;

@@ -1,6 +1,8 @@
 //! One module per subcommand family. Each exposes clap `Args` structs and
 //! `run*` functions returning `anyhow::Result<ExitCode>`.
 
+#[cfg(feature = "camera")]
+pub mod camera;
 #[cfg(feature = "vision")]
 pub mod dataset;
 #[cfg(feature = "gimbal")]
