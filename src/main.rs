@@ -46,13 +46,13 @@ enum Command {
     Shi(cmd::shi::ShiArgs),
     /// System identification: PRBS excitation and q-Markov COVER.
     #[cfg(feature = "controls")]
-    Sysid(cmd::shi::SysidArgs),
+    Sysid(cmd::sysid::SysidArgs),
     /// Quanser single inverted pendulum dual-loop experiment.
     #[cfg(feature = "controls")]
     Sip(cmd::sip::SipArgs),
     /// Mini Segway dual-loop experiment.
     #[cfg(feature = "controls")]
-    Segway(cmd::sip::SegwayArgs),
+    Segway(cmd::segway::SegwayArgs),
     /// 3-axis camera gimbal: simulate, auto-tune, track trees.
     #[cfg(feature = "gimbal")]
     Gimbal(cmd::gimbal::GimbalArgs),
@@ -87,11 +87,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         #[cfg(feature = "controls")]
         Command::Shi(a) => cmd::shi::run_shi(a),
         #[cfg(feature = "controls")]
-        Command::Sysid(a) => cmd::shi::run_sysid(a),
+        Command::Sysid(a) => cmd::sysid::run_sysid(a),
         #[cfg(feature = "controls")]
         Command::Sip(a) => cmd::sip::run_sip(a),
         #[cfg(feature = "controls")]
-        Command::Segway(a) => cmd::sip::run_segway(a),
+        Command::Segway(a) => cmd::segway::run_segway(a),
         #[cfg(feature = "gimbal")]
         Command::Gimbal(a) => cmd::gimbal::run(a),
         #[cfg(feature = "camera")]

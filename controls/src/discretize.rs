@@ -30,12 +30,59 @@ fn require_continuous(sys: &StateSpace, what: &str) -> Result<(), Error> {
     Ok(())
 }
 
+/// Largest `||M||_1` handed to nalgebra's scaling-and-squaring exponential:
+/// `2^MAX_SQUARINGS` times its Padé-13 radius `theta_13 = 4.25`.
+///
+/// nalgebra picks its number of squarings from norms of `M^4 .. M^10`; far beyond
+/// this norm (around 1e30) those overflow to infinity and the count becomes
+/// `u64::MAX`, a loop that never ends. A plant with `||A|| delta` this large is
+/// sampled at a period some 1e19 times its fastest time constant: the sampled
+/// state carries nothing of that mode, so it is refused instead.
+pub const EXPM_MAX_NORM: f64 = 4.25 * (1u128 << MAX_SQUARINGS) as f64;
+/// Squarings the exponential may need (see [`EXPM_MAX_NORM`]).
+const MAX_SQUARINGS: u32 = 64;
+
+/// `e^M` by nalgebra's Padé scaling and squaring, refused (instead of looping or
+/// returning infinities) when `M` is not finite, its norm exceeds
+/// [`EXPM_MAX_NORM`], or the result overflows.
+///
+/// # Errors
+/// [`Error::Numerical`] naming the problem.
+pub(crate) fn expm(m: &DMatrix<f64>) -> Result<DMatrix<f64>, Error> {
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Numerical {
+            what: "matrix exponential of a matrix with a non-finite entry".into(),
+        });
+    }
+    let norm = (0..m.ncols())
+        .map(|j| m.column(j).iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0_f64, f64::max);
+    // The norm is finite here (every entry is), so `>` also covers the limit.
+    if norm > EXPM_MAX_NORM {
+        return Err(Error::Numerical {
+            what: format!(
+                "matrix exponential: ||A delta||_1 = {norm:.1e} exceeds {EXPM_MAX_NORM:.1e} \
+                 (the plant is some 1e19 times faster than the sampling period; rescale it)"
+            ),
+        });
+    }
+    let e = m.exp();
+    if e.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Numerical {
+            what: format!(
+                "matrix exponential overflows (||A delta||_1 = {norm:.1e}): the plant grows \
+                 beyond the floating-point range within one period"
+            ),
+        });
+    }
+    Ok(e)
+}
+
+/// `(e^{AT}, Phi1, Phi2)` of the on-phase.
+type OnPhase = (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>);
+
 /// `e^{AT}`, `Phi1` and `Phi2` (see the module docs) from one augmented exponential.
-fn on_phase_integrals(
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-    on_s: f64,
-) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+fn on_phase_integrals(a: &DMatrix<f64>, b: &DMatrix<f64>, on_s: f64) -> Result<OnPhase, Error> {
     let (n, m) = (a.nrows(), b.ncols());
     let mut aug = DMatrix::zeros(n + 2 * m, n + 2 * m);
     aug.view_mut((0, 0), (n, n)).copy_from(&(a * on_s));
@@ -43,12 +90,12 @@ fn on_phase_integrals(
     for i in 0..m {
         aug[(n + i, n + m + i)] = on_s;
     }
-    let e = aug.exp();
+    let e = expm(&aug)?;
     let ea = e.view((0, 0), (n, n)).into_owned();
     let phi1 = e.view((0, n), (n, m)).into_owned();
     // `aug` is M T, and the (0, 2) block of exp(M T) is int_0^T e^{As} B (T - s) ds.
     let phi2 = e.view((0, n + m), (n, m)).into_owned();
-    (ea, phi1, phi2)
+    Ok((ea, phi1, phi2))
 }
 
 /// The exact DT system of a continuous plant driven by a hold.
@@ -67,7 +114,8 @@ fn on_phase_integrals(
 ///
 /// # Errors
 /// [`Error::WrongTimebase`] for a discrete `sys`, [`Error::InvalidPeriod`],
-/// [`Error::InvalidDuty`].
+/// [`Error::InvalidDuty`]; [`Error::Numerical`] when `||A delta||` exceeds
+/// [`EXPM_MAX_NORM`] or the sampled system overflows.
 ///
 /// # Example
 /// ```
@@ -88,12 +136,12 @@ pub fn shi_c2d(
 ) -> Result<StateSpace, Error> {
     require_continuous(sys, "shi_c2d")?;
     let shape = hold.shape(period_s, duty, amplitude)?;
-    let (e_on, phi1, phi2) = on_phase_integrals(&sys.a, &sys.b, shape.on_s);
+    let (e_on, phi1, phi2) = on_phase_integrals(&sys.a, &sys.b, shape.on_s)?;
     let mut bd = phi1 * shape.c0 + phi2 * (shape.c1 / shape.on_s);
     let mut ad = e_on;
     let off_s = period_s - shape.on_s;
     if off_s > 0.0 {
-        let e_off = (&sys.a * off_s).exp();
+        let e_off = expm(&(&sys.a * off_s))?;
         bd = &e_off * bd;
         ad = e_off * ad;
     }
@@ -134,7 +182,7 @@ pub fn de_system(
 ) -> Result<StateSpace, Error> {
     let dt = shi_c2d(sys, hold, period_s, duty, amplitude)?;
     let n = sys.order();
-    let (_, gamma, _) = on_phase_integrals(&sys.a, &DMatrix::identity(n, n), period_s);
+    let (_, gamma, _) = on_phase_integrals(&sys.a, &DMatrix::identity(n, n), period_s)?;
     let b_bar = gamma.lu().solve(&dt.b).ok_or_else(|| Error::Numerical {
         what: format!(
             "no DE system: int_0^delta e^(As) ds is singular for delta = {period_s} s \
@@ -163,10 +211,10 @@ pub fn closed_form_bd(
     let n = sys.order();
     let eye = DMatrix::<f64>::identity(n, n);
     let a_inv = sys.a.clone().try_inverse().ok_or_else(|| singular("A"))?;
-    let e = (&sys.a * period_s).exp();
+    let e = expm(&(&sys.a * period_s))?;
     let pd = duty * period_s;
-    let e_mp = (&sys.a * -pd).exp();
-    let inv_1me = (&eye - (&sys.a * -period_s).exp())
+    let e_mp = expm(&(&sys.a * -pd))?;
+    let inv_1me = (&eye - expm(&(&sys.a * -period_s))?)
         .try_inverse()
         .ok_or_else(|| singular("I - e^{-A delta}"))?;
     let lead = &a_inv * (&e - &eye) * inv_1me;

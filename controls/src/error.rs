@@ -79,6 +79,13 @@ pub enum Error {
         /// What was wrong.
         what: String,
     },
+    /// A state-space JSON document that cannot be read (syntax, unknown field,
+    /// ragged or empty matrix).
+    #[error("state-space JSON: {message}")]
+    StateSpaceJson {
+        /// What was wrong.
+        message: String,
+    },
     /// Drawing a plot failed.
     #[error("plot {path}: {message}")]
     Plot {

@@ -103,6 +103,28 @@ pub struct HilStudy {
     pub cases: Vec<HilCase>,
 }
 
+impl std::fmt::Display for HilStudy {
+    /// One line per case: hold, duty, C and the identified real zero (Table 2.3).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "HIL study, delta = {} s, R = {} ohm: identified real zero per case",
+            self.period_s, self.resistance_ohm
+        )?;
+        for c in self.no_filter.iter().chain(&self.cases) {
+            let z = c
+                .identified_real_zero
+                .map_or("none".to_string(), |z| format!("{z:.3}"));
+            write!(
+                f,
+                "\n  {} p = {} C = {} uF: {z} (minimum phase: {})",
+                c.hold, c.duty, c.capacitance_uf, c.identified_minimum_phase
+            )?;
+        }
+        Ok(())
+    }
+}
+
 /// The plant preceded by an RC low-pass `1 / (tau s + 1)`, `tau = R C`.
 ///
 /// # Errors

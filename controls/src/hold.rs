@@ -40,8 +40,10 @@ pub enum Hold {
     Btshi,
 }
 
-/// Amplitude convention of the hold shapes (see the module docs).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+/// Amplitude convention of the hold shapes (see the module docs). Serialised as
+/// `"unit-area"` / `"unit-height"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Amplitude {
     /// Table 2.1 heights: 1/p for SPSHI, 2/p for FTSHI and BTSHI (unit pulse area).
     UnitArea,

@@ -4,7 +4,7 @@
 //! # Brief overview
 //! - [`lti`]: [`lti::StateSpace`] (SISO and MIMO, with a [`lti::Timebase`]) and
 //!   [`lti::TransferFunction`], conversions, poles; [`parse::parse_tf`] reads
-//!   rational expressions in `s`.
+//!   rational expressions in `s`; [`poly`]: the polynomial helpers and roots.
 //! - [`hold`]: the four holds of Table 2.1 ([`hold::Hold`]) and the two amplitude
 //!   conventions ([`hold::Amplitude`]).
 //! - [`discretize`]: the exact DT system of a hold-driven plant
@@ -15,7 +15,8 @@
 //! - [`prbs`], [`sysid`]: maximal-length PRBS, exact sampled simulation, q-Markov
 //!   COVER and ERA identification.
 //! - [`hil`]: the RC-filter robustness study (Table 2.3, Fig. 2.10).
-//! - [`plot`]: the chapter's figures (PNG/SVG).
+//! - [`plot`]: the chapter's figures (PNG/SVG); [`summary`]: the serialisable
+//!   results `orchard shi` / `orchard sysid` print.
 //! - [`lqr`]: continuous and discrete LQR ([`lqr::lqr`], [`lqr::dlqr`]); Riccati
 //!   solvers without a Schur form ([`lqr::care`]: matrix sign function,
 //!   [`lqr::dare`]: structure-preserving doubling), each polished by Newton steps.
@@ -23,7 +24,8 @@
 //!   ([`sim::pendulum`], [`sim::sip`]: inner LQR (3.39), outer SHI DLQR, the 300 s
 //!   protocol of Table 3.2, Fig. 3.6 regions), the mini Segway ([`sim::segway`],
 //!   [`sim::segway_experiment`]: (4.32), Tables 4.2-4.4, Figs. 4.7/4.17), their
-//!   sensors ([`sim::sensors`]) and figures ([`sim::plots`]).
+//!   sensors ([`sim::sensors`]) and figures ([`sim::plots`]); [`tables`]: their
+//!   design reports, Table 3.2 cases, best segments and the Table 4.3 ranking.
 //!
 //! ```
 //! use orchard_controls::{discretize::shi_c2d, hold::{Amplitude, Hold}, parse::parse_tf, zeros};
@@ -59,11 +61,14 @@ pub mod hold;
 pub mod lti;
 pub mod parse;
 pub mod plot;
+pub mod poly;
 pub mod prbs;
 pub mod region;
+pub mod summary;
 pub mod sysid;
 pub mod zeros;
 
 // Chapters 3-4: Riccati solvers and the experiments.
 pub mod lqr;
 pub mod sim;
+pub mod tables;

@@ -1,22 +1,20 @@
 //! Linear time-invariant systems: state space (SISO and MIMO), transfer functions,
 //! conversions and poles.
 //!
-//! Polynomials are coefficient vectors in **descending** powers, as in MATLAB and
-//! python-control: `[1.0, 3.0, 2.0]` is `s^2 + 3 s + 2`.
+//! Polynomials are coefficient vectors in **descending** powers ([`crate::poly`]).
 
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 
 use crate::Error;
+use crate::poly::{
+    eigenvalues, poly_eval_c, poly_from_roots, poly_roots, strip_leading_zeros, trim_poly,
+};
 
-/// Relative tolerance under which leading polynomial coefficients count as zero.
-pub(crate) const POLY_TRIM_REL_TOL: f64 = 1e-10;
 /// Gain drop that defines the bandwidth, in dB.
 const BANDWIDTH_DROP_DB: f64 = -3.0;
-/// Convergence tolerance of the Schur iteration used for eigenvalues.
-const SCHUR_EPS: f64 = 1e-14;
-/// Iteration cap of the Schur iteration (0 would mean "no cap" in nalgebra).
-const SCHUR_MAX_ITER: usize = 10_000;
+/// Most halvings of the bandwidth bisection (each bracket is one 0.2 % scan step).
+const BANDWIDTH_BISECT_STEPS: usize = 64;
 
 /// Whether a system is continuous or sampled.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -136,6 +134,64 @@ impl StateSpace {
         })
     }
 
+    /// Reads `{"A": [[..]], "B": [[..]], "C": [[..]], "D": [[..]]}` (FORMATS.md
+    /// section 5; `D` may be left out and is then zero). Rows are arrays of numbers.
+    ///
+    /// # Errors
+    /// [`Error::StateSpaceJson`] for malformed JSON, an unknown key, an empty or
+    /// ragged matrix, or a number out of the f64 range; then as [`StateSpace::new`]
+    /// (dimension mismatch, non-finite entries).
+    ///
+    /// # Example
+    /// ```
+    /// use orchard_controls::lti::StateSpace;
+    /// let sys = StateSpace::from_json(r#"{"A": [[-1]], "B": [[1]], "C": [[2]]}"#)?;
+    /// assert_eq!(sys.d[(0, 0)], 0.0);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn from_json(text: &str) -> Result<Self, Error> {
+        #[derive(serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct SsFile {
+            #[serde(rename = "A")]
+            a: Vec<Vec<f64>>,
+            #[serde(rename = "B")]
+            b: Vec<Vec<f64>>,
+            #[serde(rename = "C")]
+            c: Vec<Vec<f64>>,
+            #[serde(rename = "D", default)]
+            d: Option<Vec<Vec<f64>>>,
+        }
+        fn to_matrix(name: &str, rows: &[Vec<f64>]) -> Result<DMatrix<f64>, Error> {
+            let ncols = rows.first().map_or(0, Vec::len);
+            if ncols == 0 {
+                return Err(Error::StateSpaceJson {
+                    message: format!("matrix {name} is empty"),
+                });
+            }
+            if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != ncols) {
+                return Err(Error::DimensionMismatch {
+                    what: format!(
+                        "row {i} of {name} has {} entries, row 0 has {ncols}",
+                        r.len()
+                    ),
+                });
+            }
+            Ok(DMatrix::from_fn(rows.len(), ncols, |i, j| rows[i][j]))
+        }
+        let f: SsFile = serde_json::from_str(text).map_err(|e| Error::StateSpaceJson {
+            message: e.to_string(),
+        })?;
+        let a = to_matrix("A", &f.a)?;
+        let b = to_matrix("B", &f.b)?;
+        let c = to_matrix("C", &f.c)?;
+        let d = match &f.d {
+            Some(d) => to_matrix("D", d)?,
+            None => DMatrix::zeros(c.nrows(), b.ncols()),
+        };
+        Self::new(a, b, c, d)
+    }
+
     /// Number of states n.
     pub fn order(&self) -> usize {
         self.a.nrows()
@@ -252,7 +308,7 @@ impl StateSpace {
             d: self.d.view((output, input), (1, 1)).into_owned(),
             timebase: self.timebase,
         };
-        let num = crate::zeros::rosenbrock_determinant_poly(&siso)?;
+        let num = rosenbrock_determinant_poly(&siso)?;
         let mut num = trim_poly(&num);
         if num.is_empty() {
             num = vec![0.0];
@@ -367,8 +423,12 @@ impl TransferFunction {
         for k in 1..=steps {
             let w = lo * ratio.powi(k);
             if below(w) {
+                // Capped: 64 halvings shrink the bracket below 1e-12 of it.
                 let (mut a, mut b) = (prev, w);
-                while b - a > 1e-12 * b {
+                for _ in 0..BANDWIDTH_BISECT_STEPS {
+                    if b - a <= 1e-12 * b {
+                        break;
+                    }
                     let m = 0.5 * (a + b);
                     if below(m) { b = m } else { a = m }
                 }
@@ -415,24 +475,70 @@ impl TransferFunction {
     }
 }
 
-/// Eigenvalues of a real square matrix, sorted by decreasing real part then imaginary part.
-pub(crate) fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<Complex64>, Error> {
-    if a.nrows() == 0 {
-        return Ok(Vec::new());
+/// Coefficients (descending powers, degree <= n) of `det [[sI - A, -B], [C, D]]`
+/// for a square system (the method is in [`crate::zeros`]). For SISO systems this is the transfer-function numerator
+/// over the monic characteristic polynomial of A.
+pub(crate) fn rosenbrock_determinant_poly(sys: &StateSpace) -> Result<Vec<f64>, Error> {
+    let n = sys.order();
+    let m = sys.inputs();
+    if sys.outputs() != m {
+        return Err(Error::NonSquareSystem {
+            what: "transmission_zeros".into(),
+            inputs: m,
+            outputs: sys.outputs(),
+        });
     }
-    let schur = nalgebra::linalg::Schur::try_new(a.clone(), SCHUR_EPS, SCHUR_MAX_ITER).ok_or_else(
-        || Error::Numerical {
-            what: "the Schur iteration for eigenvalues did not converge".into(),
-        },
-    )?;
-    let mut ev: Vec<Complex64> = schur.complex_eigenvalues().iter().copied().collect();
-    sort_complex(&mut ev);
-    Ok(ev)
-}
-
-/// Sorts by decreasing real part, then decreasing imaginary part.
-pub(crate) fn sort_complex(v: &mut [Complex64]) {
-    v.sort_by(|x, y| y.re.total_cmp(&x.re).then(y.im.total_cmp(&x.im)));
+    let rho = sys
+        .try_poles()?
+        .iter()
+        .fold(1.0_f64, |r, p| r.max(p.norm()));
+    let npts = n + 1;
+    let mut values = Vec::with_capacity(npts);
+    for j in 0..npts {
+        let w = Complex64::from_polar(1.0, std::f64::consts::TAU * j as f64 / npts as f64);
+        let s = w * rho;
+        let mut p = DMatrix::<Complex64>::zeros(n + m, n + m);
+        for r in 0..n {
+            for c in 0..n {
+                p[(r, c)] = Complex64::new(-sys.a[(r, c)], 0.0);
+            }
+            p[(r, r)] += s;
+            for c in 0..m {
+                p[(r, n + c)] = Complex64::new(-sys.b[(r, c)], 0.0);
+            }
+        }
+        for r in 0..m {
+            for c in 0..n {
+                p[(n + r, c)] = Complex64::new(sys.c[(r, c)], 0.0);
+            }
+            for c in 0..m {
+                p[(n + r, n + c)] = Complex64::new(sys.d[(r, c)], 0.0);
+            }
+        }
+        values.push(p.lu().determinant());
+    }
+    // Inverse DFT: ascending coefficient k = (1/N) sum_j v_j w^{-jk} / rho^k.
+    let mut ascending = vec![0.0; npts];
+    for (k, coef) in ascending.iter_mut().enumerate() {
+        let mut acc = Complex64::new(0.0, 0.0);
+        for (j, v) in values.iter().enumerate() {
+            let w =
+                Complex64::from_polar(1.0, -std::f64::consts::TAU * (j * k) as f64 / npts as f64);
+            acc += v * w;
+        }
+        *coef = acc.re / (npts as f64 * rho.powi(k as i32));
+    }
+    // Scale-aware trimming happens on the circle: coefficient k contributes c_k rho^k.
+    let contrib: Vec<f64> = ascending
+        .iter()
+        .enumerate()
+        .map(|(k, c)| c * rho.powi(k as i32))
+        .rev()
+        .collect();
+    let kept = trim_poly(&contrib).len();
+    let mut descending: Vec<f64> = ascending.iter().rev().copied().collect();
+    descending.drain(..descending.len() - kept);
+    Ok(descending)
 }
 
 /// Formats a complex number as `a+bi`.
@@ -442,94 +548,6 @@ pub fn format_complex(z: Complex64) -> String {
     } else {
         format!("{}{:+}i", z.re, z.im)
     }
-}
-
-/// Drops exactly-zero leading coefficients.
-pub(crate) fn strip_leading_zeros(p: &[f64]) -> Vec<f64> {
-    let first = p.iter().position(|&v| v != 0.0).unwrap_or(p.len());
-    p[first..].to_vec()
-}
-
-/// Drops leading coefficients that are negligible relative to the largest one.
-pub(crate) fn trim_poly(p: &[f64]) -> Vec<f64> {
-    let max = p.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-    if max == 0.0 {
-        return Vec::new();
-    }
-    let first = p
-        .iter()
-        .position(|v| v.abs() > POLY_TRIM_REL_TOL * max)
-        .unwrap_or(p.len());
-    p[first..].to_vec()
-}
-
-/// Product of two polynomials (descending coefficients).
-pub fn poly_mul(p: &[f64], q: &[f64]) -> Vec<f64> {
-    if p.is_empty() || q.is_empty() {
-        return Vec::new();
-    }
-    let mut out = vec![0.0; p.len() + q.len() - 1];
-    for (i, a) in p.iter().enumerate() {
-        for (j, b) in q.iter().enumerate() {
-            out[i + j] += a * b;
-        }
-    }
-    out
-}
-
-/// Sum of two polynomials (descending coefficients).
-pub fn poly_add(p: &[f64], q: &[f64]) -> Vec<f64> {
-    let n = p.len().max(q.len());
-    let mut out = vec![0.0; n];
-    for (i, a) in p.iter().enumerate() {
-        out[n - p.len() + i] += a;
-    }
-    for (i, b) in q.iter().enumerate() {
-        out[n - q.len() + i] += b;
-    }
-    out
-}
-
-/// Evaluates a real polynomial at a complex point (Horner).
-pub fn poly_eval_c(p: &[f64], s: Complex64) -> Complex64 {
-    p.iter()
-        .fold(Complex64::new(0.0, 0.0), |acc, &c| acc * s + c)
-}
-
-/// The real monic polynomial with the given roots (complex roots should come in
-/// conjugate pairs; the imaginary rounding residue is dropped).
-pub fn poly_from_roots(roots: &[Complex64]) -> Vec<f64> {
-    let mut p = vec![Complex64::new(1.0, 0.0)];
-    for r in roots {
-        let mut next = vec![Complex64::new(0.0, 0.0); p.len() + 1];
-        for (i, c) in p.iter().enumerate() {
-            next[i] += c;
-            next[i + 1] -= c * r;
-        }
-        p = next;
-    }
-    p.iter().map(|c| c.re).collect()
-}
-
-/// Roots of a real polynomial (descending coefficients) as eigenvalues of its
-/// companion matrix; leading zeros are ignored. Sorted like [`StateSpace::poles`].
-///
-/// # Errors
-/// [`Error::Numerical`] if the eigenvalue iteration fails.
-pub fn poly_roots(p: &[f64]) -> Result<Vec<Complex64>, Error> {
-    let p = strip_leading_zeros(p);
-    if p.len() <= 1 {
-        return Ok(Vec::new());
-    }
-    let n = p.len() - 1;
-    let mut comp = DMatrix::zeros(n, n);
-    for j in 0..n {
-        comp[(0, j)] = -p[j + 1] / p[0];
-    }
-    for i in 1..n {
-        comp[(i, i - 1)] = 1.0;
-    }
-    eigenvalues(&comp)
 }
 
 #[cfg(test)]
@@ -600,15 +618,5 @@ mod tests {
             DMatrix::zeros(1, 1),
         );
         assert!(matches!(r, Err(Error::DimensionMismatch { .. })));
-    }
-
-    #[test]
-    fn roots_of_known_polynomial() -> Result<(), Error> {
-        let p = poly_mul(&[1.0, -5.0], &[1.0, 0.0, 1.0]);
-        let r = poly_roots(&p)?;
-        assert_relative_eq!(r[0].re, 5.0, epsilon = 1e-12);
-        assert_relative_eq!(r[1].im.abs(), 1.0, epsilon = 1e-12);
-        assert_relative_eq!(r[1].re, 0.0, epsilon = 1e-12);
-        Ok(())
     }
 }

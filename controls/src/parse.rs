@@ -13,16 +13,25 @@
 //! kept (so `(s+1)/(s+1)` has a pole and a zero at -1).
 
 use crate::Error;
-use crate::lti::{TransferFunction, poly_add, poly_mul};
+use crate::lti::TransferFunction;
+use crate::poly::{poly_add, poly_mul};
 
 /// Largest accepted exponent, to keep polynomials small.
 const MAX_EXPONENT: u32 = 64;
+/// Largest degree of any intermediate numerator or denominator: `((s^64)^64)^64`
+/// would otherwise build a degree-262144 polynomial by quadratic products.
+pub const MAX_DEGREE: usize = 200;
+/// Deepest accepted nesting of parentheses and unary signs (the parser recurses:
+/// without a limit, a long run of `(` would overflow the stack).
+pub const MAX_NESTING: usize = 200;
 
 /// Parses a rational function of `s` into a transfer function (denominator made monic).
 ///
 /// # Errors
 /// [`Error::Parse`] naming the position of the problem (unknown character,
-/// unbalanced parenthesis, missing operand, division by the zero polynomial, ...).
+/// unbalanced parenthesis, missing operand, division by the zero polynomial, a
+/// degree above [`MAX_DEGREE`], nesting deeper than [`MAX_NESTING`], a
+/// coefficient that overflows, ...).
 ///
 /// # Example
 /// ```
@@ -36,6 +45,7 @@ pub fn parse_tf(expr: &str) -> Result<TransferFunction, Error> {
     let mut p = Parser {
         chars: expr.chars().collect(),
         pos: 0,
+        depth: 0,
         expr,
     };
     p.skip_ws();
@@ -47,7 +57,7 @@ pub fn parse_tf(expr: &str) -> Result<TransferFunction, Error> {
     if let Some(c) = p.peek() {
         return Err(p.error(&format!("unexpected {c:?}")));
     }
-    let lead = crate::lti::strip_leading_zeros(&r.den);
+    let lead = crate::poly::strip_leading_zeros(&r.den);
     let Some(&l) = lead.first() else {
         return Err(p.error("the denominator is zero"));
     };
@@ -99,6 +109,8 @@ impl Rational {
 struct Parser<'a> {
     chars: Vec<char>,
     pos: usize,
+    /// Current recursion depth (parentheses and unary signs).
+    depth: usize,
     expr: &'a str,
 }
 
@@ -109,6 +121,24 @@ impl Parser<'_> {
             position: self.pos,
             message: message.into(),
         }
+    }
+    /// `r`, or an error when its degree exceeds [`MAX_DEGREE`].
+    fn bounded(&self, r: Rational) -> Result<Rational, Error> {
+        let degree = r.num.len().max(r.den.len()).saturating_sub(1);
+        if degree > MAX_DEGREE {
+            return Err(self.error(&format!(
+                "the expression reaches degree {degree}, more than {MAX_DEGREE}"
+            )));
+        }
+        Ok(r)
+    }
+    /// Enters one level of recursion, or errors past [`MAX_NESTING`].
+    fn enter(&mut self) -> Result<(), Error> {
+        self.depth += 1;
+        if self.depth > MAX_NESTING {
+            return Err(self.error(&format!("nesting deeper than {MAX_NESTING}")));
+        }
+        Ok(())
     }
     fn peek(&self) -> Option<char> {
         self.chars.get(self.pos).copied()
@@ -125,11 +155,13 @@ impl Parser<'_> {
             match self.peek() {
                 Some('+') => {
                     self.pos += 1;
-                    acc = acc.add(&self.term()?, 1.0);
+                    let t = self.term()?;
+                    acc = self.bounded(acc.add(&t, 1.0))?;
                 }
                 Some('-') => {
                     self.pos += 1;
-                    acc = acc.add(&self.term()?, -1.0);
+                    let t = self.term()?;
+                    acc = self.bounded(acc.add(&t, -1.0))?;
                 }
                 _ => return Ok(acc),
             }
@@ -142,7 +174,8 @@ impl Parser<'_> {
             match self.peek() {
                 Some('*') => {
                     self.pos += 1;
-                    acc = acc.mul(&self.unary()?);
+                    let u = self.unary()?;
+                    acc = self.bounded(acc.mul(&u))?;
                 }
                 Some('/') => {
                     self.pos += 1;
@@ -152,10 +185,11 @@ impl Parser<'_> {
                         self.pos = at;
                         return Err(self.error("division by zero"));
                     }
-                    acc = acc.mul(&d.recip());
+                    acc = self.bounded(acc.mul(&d.recip()))?;
                 }
                 Some(c) if c == 's' || c == '(' || c.is_ascii_digit() || c == '.' => {
-                    acc = acc.mul(&self.power()?);
+                    let p = self.power()?;
+                    acc = self.bounded(acc.mul(&p))?;
                 }
                 _ => return Ok(acc),
             }
@@ -163,7 +197,8 @@ impl Parser<'_> {
     }
     fn unary(&mut self) -> Result<Rational, Error> {
         self.skip_ws();
-        match self.peek() {
+        self.enter()?;
+        let r = match self.peek() {
             Some('-') => {
                 self.pos += 1;
                 Ok(self.unary()?.mul(&Rational::constant(-1.0)))
@@ -173,7 +208,9 @@ impl Parser<'_> {
                 self.unary()
             }
             _ => self.power(),
-        }
+        };
+        self.depth -= 1;
+        r
     }
     fn power(&mut self) -> Result<Rational, Error> {
         let base = self.atom()?;
@@ -205,7 +242,7 @@ impl Parser<'_> {
         }
         let mut out = Rational::constant(1.0);
         for _ in 0..exp {
-            out = out.mul(&base);
+            out = self.bounded(out.mul(&base))?;
         }
         Ok(if negative { out.recip() } else { out })
     }
@@ -221,7 +258,9 @@ impl Parser<'_> {
             }
             Some('(') => {
                 self.pos += 1;
+                self.enter()?;
                 let inner = self.expr()?;
+                self.depth -= 1;
                 self.skip_ws();
                 if self.peek() != Some(')') {
                     return Err(self.error("expected ')'"));

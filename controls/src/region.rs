@@ -47,15 +47,29 @@ use rayon::prelude::*;
 use crate::Error;
 use crate::discretize::shi_c2d;
 use crate::hold::{Amplitude, Hold};
-use crate::lti::{POLY_TRIM_REL_TOL, StateSpace, Timebase, poly_eval_c};
+use crate::lti::{StateSpace, Timebase};
+use crate::poly::{POLY_TRIM_REL_TOL, poly_eval_c};
 use crate::zeros::{MINIMUM_PHASE_MARGIN, is_minimum_phase, is_stable_zero, transmission_zeros};
 
 /// Default bisection tolerance for the refined boundaries (period in seconds, duty).
 pub const DEFAULT_BOUNDARY_TOL: f64 = 1e-4;
 /// Largest number of points per grid axis (and [`MAX_REGION_POINTS`] in total).
 pub const MAX_GRID_POINTS: usize = 100_000;
-/// Largest number of grid points of one region (a 10^8-point grid needs ~0.1 GB).
-pub const MAX_REGION_POINTS: usize = 100_000_000;
+/// Largest number of grid points of one region: 4e6 (a 2000 x 2000 grid) takes
+/// about [`REGION_CPU_S_PER_POINT`] x 4e6 = 5 s of CPU. The boundaries are bisected
+/// past the grid, so a finer grid only sharpens the picture, not the boundaries.
+pub const MAX_REGION_POINTS: usize = 4_000_000;
+/// Memory budget of one region (2 GiB), checked before anything is allocated.
+pub const REGION_MEMORY_BUDGET_BYTES: u64 = 2 << 30;
+/// Bytes one grid point costs: its `bool` plus its line in the pretty-printed
+/// JSON of `orchard shi region` (`"          false,\n"`), rounded up.
+pub const REGION_BYTES_PER_POINT: u64 = 16;
+/// CPU time of one grid point with its share of the boundary bisection
+/// (1.26 us measured, `BENCHMARKS.md`, `grid_plus_bisected_boundaries`).
+pub const REGION_CPU_S_PER_POINT: f64 = 1.3e-6;
+/// Most halvings of [`bisect`]: 2^-1100 shrinks any finite bracket below the
+/// spacing of doubles.
+pub const BISECT_MAX_STEPS: usize = 1100;
 /// Poles closer than this (relative to max(1, |lambda|)) count as repeated.
 const REPEATED_POLE_REL_TOL: f64 = 1e-7;
 /// Below this |x| the phi functions use their Taylor series.
@@ -129,8 +143,8 @@ impl Grid {
         if self.n > MAX_GRID_POINTS {
             return Err(Error::InvalidArgument {
                 what: format!(
-                    "{what} grid has {} points, more than {MAX_GRID_POINTS}",
-                    self.n
+                    "{what} grid {}:{}:{} has {} points, more than the {MAX_GRID_POINTS} allowed per axis",
+                    self.lo, self.hi, self.n, self.n
                 ),
             });
         }
@@ -204,6 +218,26 @@ pub struct Region {
     /// Per duty: the feasible period intervals `[lo, hi]`, each end bisected
     /// (an end on the grid's edge is the grid's edge).
     pub period_intervals_by_duty: Vec<Vec<[f64; 2]>>,
+}
+
+impl std::fmt::Display for Region {
+    /// One line per duty: its lowest feasible period (the human form of the JSON).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} feasible region on a {} x {} (duty x period) grid",
+            self.hold,
+            self.duty.len(),
+            self.period.len()
+        )?;
+        for (p, s) in self.duty.iter().zip(&self.smallest_period_by_duty) {
+            match s {
+                Some(s) => write!(f, "\n  p = {p:.4}: feasible from {s:.4} s")?,
+                None => write!(f, "\n  p = {p:.4}: nowhere on the grid")?,
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Decides minimum phase of the hold-driven DT system at (p, delta).
@@ -742,6 +776,34 @@ fn schur_stable_in(c: &mut [f64], tmp: &mut [f64]) -> bool {
     }
 }
 
+/// Checks a duty x period grid against the limits ([`MAX_GRID_POINTS`] per axis,
+/// [`MAX_REGION_POINTS`] in all, [`REGION_MEMORY_BUDGET_BYTES`]) before anything
+/// is allocated; the error says what the grid would need.
+///
+/// # Errors
+/// [`Error::InvalidArgument`] for a grid over a limit or a malformed grid.
+pub fn check_grid_budget(duty: &Grid, period_s: &Grid) -> Result<(), Error> {
+    duty.check("duty")?;
+    period_s.check("period")?;
+    let points = duty.n as u64 * period_s.n as u64;
+    let bytes = points.saturating_mul(REGION_BYTES_PER_POINT);
+    if points > MAX_REGION_POINTS as u64 || bytes > REGION_MEMORY_BUDGET_BYTES {
+        return Err(Error::InvalidArgument {
+            what: format!(
+                "a {} x {} grid has {points} points, more than the {MAX_REGION_POINTS} a region \
+                 may have (it would need about {:.1} GiB of memory, the budget is {} GiB, \
+                 and {:.0} s of CPU); use a coarser grid: the boundaries are bisected past it",
+                duty.n,
+                period_s.n,
+                bytes as f64 / (1u64 << 30) as f64,
+                REGION_MEMORY_BUDGET_BYTES >> 30,
+                points as f64 * REGION_CPU_S_PER_POINT,
+            ),
+        });
+    }
+    Ok(())
+}
+
 /// Evaluates the feasible region on the grid (in parallel) and refines its boundaries.
 ///
 /// # Errors
@@ -759,16 +821,7 @@ fn schur_stable_in(c: &mut [f64], tmp: &mut [f64]) -> bool {
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn feasible_region(sys: &StateSpace, cfg: &RegionConfig) -> Result<Region, Error> {
-    cfg.duty.check("duty")?;
-    cfg.period_s.check("period")?;
-    if cfg.duty.n * cfg.period_s.n > MAX_REGION_POINTS {
-        return Err(Error::InvalidArgument {
-            what: format!(
-                "a {} x {} grid exceeds {MAX_REGION_POINTS} points",
-                cfg.duty.n, cfg.period_s.n
-            ),
-        });
-    }
+    check_grid_budget(&cfg.duty, &cfg.period_s)?;
     if !(cfg.duty.lo > 0.0 && cfg.duty.hi <= 1.0) {
         return Err(Error::InvalidDuty {
             duty: if cfg.duty.lo <= 0.0 {
@@ -883,10 +936,19 @@ fn runs(row: &[bool]) -> Vec<(usize, usize)> {
 }
 
 /// Bisection between an infeasible and a feasible point; returns the feasible end
-/// once the bracket is shorter than `tol`.
+/// once the bracket is shorter than `tol`, or after [`BISECT_MAX_STEPS`] halvings
+/// (a `tol` below the floating-point spacing of the bracket would otherwise never
+/// be met).
 pub fn bisect(f: impl Fn(f64) -> bool, mut bad: f64, mut good: f64, tol: f64) -> f64 {
-    while (good - bad).abs() > tol {
+    for _ in 0..BISECT_MAX_STEPS {
+        // `tol` is checked finite and positive by the callers; a NaN bracket stops too.
+        if (good - bad).abs() <= tol || (good - bad).is_nan() {
+            break;
+        }
         let mid = 0.5 * (good + bad);
+        if mid == good || mid == bad {
+            break;
+        }
         if f(mid) {
             good = mid;
         } else {
@@ -937,8 +999,8 @@ pub fn largest_feasible_duty(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lti::poly_roots;
     use crate::parse::parse_tf;
+    use crate::poly::poly_roots;
     use rand::{Rng, SeedableRng};
 
     pub(crate) const EXAMPLE_1: &str = "(s-5)*(s^2+1)/((s+2)*(s+1)*(s^2+2*s+5))";
@@ -974,10 +1036,10 @@ mod tests {
             for hold in Hold::ALL {
                 for (period, duty) in [(0.5, 0.8), (0.3, 0.3), (1.7, 1.0), (0.05, 0.01)] {
                     let dt = shi_c2d(&sys, hold, period, duty, Amplitude::UnitHeight)?;
-                    let reference = crate::zeros::rosenbrock_determinant_poly(&dt)?;
+                    let reference = crate::lti::rosenbrock_determinant_poly(&dt)?;
                     let fast = modal.period(period).numerator(hold, duty);
                     let fast_desc: Vec<f64> =
-                        crate::lti::trim_poly(&fast.iter().rev().copied().collect::<Vec<_>>());
+                        crate::poly::trim_poly(&fast.iter().rev().copied().collect::<Vec<_>>());
                     assert_eq!(
                         fast_desc.len(),
                         reference.len(),

@@ -9,7 +9,7 @@
 //! `det P` at n + 1 points on a circle of radius `rho` (LU determinants), recover
 //! the coefficients by an inverse DFT (a unitary, perfectly conditioned map) and
 //! take the roots of the polynomial as companion-matrix eigenvalues. Coefficients
-//! that contribute less than [`crate::lti`]'s relative tolerance on that circle are
+//! that contribute less than [`crate::poly`]'s relative tolerance on that circle are
 //! zeros at infinity and are dropped. For the small plants of this crate (n <= ~10)
 //! this is accurate to ~1e-10; it gives the *invariant* zeros, which are the
 //! transmission zeros of a minimal realisation (no cancellation is attempted).
@@ -17,11 +17,11 @@
 //! minimum-phase test uses a margin ([`MINIMUM_PHASE_MARGIN`]) so that such a
 //! zero is never classified as inside the unit circle by rounding.
 
-use nalgebra::DMatrix;
 use num_complex::Complex64;
 
 use crate::Error;
-use crate::lti::{StateSpace, Timebase, poly_roots, trim_poly};
+use crate::lti::{StateSpace, Timebase, rosenbrock_determinant_poly};
+use crate::poly::poly_roots;
 
 /// Zeros within this distance of the stability boundary (|z| = 1, or Re s = 0
 /// relative to max(1, |s|)) count as *not* minimum phase.
@@ -33,72 +33,6 @@ use crate::lti::{StateSpace, Timebase, poly_roots, trim_poly};
 /// points differently; at 1e-6 the decision radius lies well outside it.
 /// Boundaries move by less than the bisection tolerance.
 pub const MINIMUM_PHASE_MARGIN: f64 = 1e-6;
-
-/// Coefficients (descending powers, degree <= n) of `det [[sI - A, -B], [C, D]]`
-/// for a square system. For SISO systems this is the transfer-function numerator
-/// over the monic characteristic polynomial of A.
-pub(crate) fn rosenbrock_determinant_poly(sys: &StateSpace) -> Result<Vec<f64>, Error> {
-    let n = sys.order();
-    let m = sys.inputs();
-    if sys.outputs() != m {
-        return Err(Error::NonSquareSystem {
-            what: "transmission_zeros".into(),
-            inputs: m,
-            outputs: sys.outputs(),
-        });
-    }
-    let rho = sys
-        .try_poles()?
-        .iter()
-        .fold(1.0_f64, |r, p| r.max(p.norm()));
-    let npts = n + 1;
-    let mut values = Vec::with_capacity(npts);
-    for j in 0..npts {
-        let w = Complex64::from_polar(1.0, std::f64::consts::TAU * j as f64 / npts as f64);
-        let s = w * rho;
-        let mut p = DMatrix::<Complex64>::zeros(n + m, n + m);
-        for r in 0..n {
-            for c in 0..n {
-                p[(r, c)] = Complex64::new(-sys.a[(r, c)], 0.0);
-            }
-            p[(r, r)] += s;
-            for c in 0..m {
-                p[(r, n + c)] = Complex64::new(-sys.b[(r, c)], 0.0);
-            }
-        }
-        for r in 0..m {
-            for c in 0..n {
-                p[(n + r, c)] = Complex64::new(sys.c[(r, c)], 0.0);
-            }
-            for c in 0..m {
-                p[(n + r, n + c)] = Complex64::new(sys.d[(r, c)], 0.0);
-            }
-        }
-        values.push(p.lu().determinant());
-    }
-    // Inverse DFT: ascending coefficient k = (1/N) sum_j v_j w^{-jk} / rho^k.
-    let mut ascending = vec![0.0; npts];
-    for (k, coef) in ascending.iter_mut().enumerate() {
-        let mut acc = Complex64::new(0.0, 0.0);
-        for (j, v) in values.iter().enumerate() {
-            let w =
-                Complex64::from_polar(1.0, -std::f64::consts::TAU * (j * k) as f64 / npts as f64);
-            acc += v * w;
-        }
-        *coef = acc.re / (npts as f64 * rho.powi(k as i32));
-    }
-    // Scale-aware trimming happens on the circle: coefficient k contributes c_k rho^k.
-    let contrib: Vec<f64> = ascending
-        .iter()
-        .enumerate()
-        .map(|(k, c)| c * rho.powi(k as i32))
-        .rev()
-        .collect();
-    let kept = trim_poly(&contrib).len();
-    let mut descending: Vec<f64> = ascending.iter().rev().copied().collect();
-    descending.drain(..descending.len() - kept);
-    Ok(descending)
-}
 
 /// Finite transmission zeros of a SISO or square MIMO system, sorted by
 /// decreasing real part.
@@ -156,6 +90,7 @@ mod tests {
     use super::*;
     use crate::parse::parse_tf;
     use approx::assert_relative_eq;
+    use nalgebra::DMatrix;
 
     #[test]
     fn example_1_continuous_zeros() -> Result<(), Error> {
@@ -182,7 +117,7 @@ mod tests {
         let dinv = d
             .try_inverse()
             .ok_or(Error::Numerical { what: "D".into() })?;
-        let reference = crate::lti::eigenvalues(&(a - b * dinv * c))?;
+        let reference = crate::poly::eigenvalues(&(a - b * dinv * c))?;
         let z = transmission_zeros(&sys)?;
         assert_eq!(z.len(), reference.len());
         for (zi, ri) in z.iter().zip(&reference) {

@@ -12,9 +12,13 @@ pub mod inspect;
 #[cfg(feature = "gimbal")]
 pub mod route;
 #[cfg(feature = "controls")]
+pub mod segway;
+#[cfg(feature = "controls")]
 pub mod shi;
 #[cfg(feature = "controls")]
 pub mod sip;
+#[cfg(feature = "controls")]
+pub mod sysid;
 #[cfg(feature = "vision")]
 pub mod stitch;
 
