@@ -470,3 +470,261 @@ fn region_factor_unit_zero_flag() {
     let factored: Value = serde_json::from_str(&util::run_ok(&factored_args)).expect("JSON");
     assert!(factored["smallest_period_by_duty"][0].as_f64().is_some());
 }
+
+/// Runs `orchard` but kills it after `limit_s` (a hang fails the test instead of
+/// stalling the suite); returns the exit code and stderr.
+fn run_bounded(args: &[&str], limit_s: u64) -> (Option<i32>, String) {
+    use std::io::Read;
+    let mut child = util::orchard()
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the orchard binary runs");
+    let start = std::time::Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().expect("wait") {
+            let mut err = String::new();
+            if let Some(mut e) = child.stderr.take() {
+                e.read_to_string(&mut err).expect("stderr");
+            }
+            return (status.code(), err);
+        }
+        if start.elapsed().as_secs() >= limit_s {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("orchard {args:?} still ran after {limit_s} s (a hang)");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// Exit 1 with one line on stderr naming `needle`, within the hang guard.
+fn exits_1_with(args: &[&str], needle: &str) {
+    let (code, err) = run_bounded(args, 60);
+    assert_eq!(code, Some(1), "{args:?}: {err}");
+    assert!(
+        err.contains(needle),
+        "{args:?}: stderr {err:?} lacks {needle:?}"
+    );
+    assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+    assert!(!err.contains("panicked"), "{args:?}: {err}");
+}
+
+// See: issue 16, item 3 (these spun at full CPU for minutes).
+#[test]
+fn r16_huge_plants_are_refused_not_a_hang() {
+    let fast = "1/(s+1e40)";
+    exits_1_with(
+        &[
+            "shi",
+            "discretize",
+            "--tf",
+            fast,
+            "--hold",
+            "zoshi",
+            "--period",
+            "0.3",
+            "--json",
+        ],
+        "matrix exponential",
+    );
+    exits_1_with(
+        &[
+            "shi", "zeros", "--tf", fast, "--hold", "spshi", "--period", "0.3", "--json",
+        ],
+        "matrix exponential",
+    );
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("huge.json");
+    std::fs::write(
+        &path,
+        r#"{"A": [[1e100, 1], [0, -1e100]], "B": [[1], [1]], "C": [[1, 1]]}"#,
+    )
+    .expect("write");
+    let p = path.to_str().expect("utf-8 path");
+    exits_1_with(
+        &[
+            "shi",
+            "discretize",
+            "--ss",
+            p,
+            "--hold",
+            "ftshi",
+            "--period",
+            "0.5",
+            "--json",
+        ],
+        "matrix exponential",
+    );
+    exits_1_with(
+        &[
+            "sysid", "qmarkov", "--ss", p, "--hold", "ftshi", "--period", "0.5", "--json",
+        ],
+        "stable",
+    );
+    // Without a hold the continuous zeros of the same file are still computed.
+    let (code, err) = run_bounded(&["shi", "zeros", "--ss", p, "--json"], 60);
+    assert_eq!(code, Some(0), "{err}");
+}
+
+// See: issue 16, item 2 (a 10000 x 10000 grid passed 4 GB).
+#[test]
+fn r16_region_grids_are_checked_against_the_budget() {
+    exits_1_with(
+        &[
+            "shi",
+            "region",
+            "--tf",
+            EX2,
+            "--hold",
+            "spshi",
+            "--duty",
+            "0.01:1:10000",
+            "--period",
+            "0.1:3:10000",
+            "--json",
+        ],
+        "GiB",
+    );
+    exits_1_with(
+        &[
+            "shi",
+            "region",
+            "--tf",
+            EX2,
+            "--hold",
+            "spshi",
+            "--duty",
+            "0.01:1:3",
+            "--period",
+            "0.1:3:1000000",
+            "--json",
+        ],
+        "per axis",
+    );
+    // The sip and segway regions use the same parser and limits.
+    exits_1_with(
+        &[
+            "sip",
+            "region",
+            "--duty",
+            "0.01:1:5000",
+            "--period",
+            "0.1:1:5000",
+            "--json",
+        ],
+        "GiB",
+    );
+    exits_1_with(
+        &[
+            "segway", "region", "--duty", "0.01:1:3", "--period", "0.1:1", "--json",
+        ],
+        "LO:HI:N",
+    );
+}
+
+// See: issue 16, items 2 and 6.
+#[test]
+fn r16_nan_inf_and_negative_values_are_clear_errors() {
+    let base = [
+        "shi",
+        "discretize",
+        "--tf",
+        EX2,
+        "--hold",
+        "ftshi",
+        "--json",
+    ];
+    for (extra, needle) in [
+        (["--period", "nan"], "period"),
+        (["--period", "inf"], "period"),
+        (["--period", "-0.5"], "period"),
+        (["--duty", "nan"], "duty"),
+        (["--duty", "-1"], "duty"),
+    ] {
+        let mut args = base.to_vec();
+        args.extend(extra);
+        if !args.contains(&"--period") {
+            args.extend(["--period", "0.5"]);
+        }
+        exits_1_with(&args, needle);
+    }
+    exits_1_with(
+        &[
+            "shi", "region", "--tf", EX2, "--hold", "spshi", "--duty", "-1:1:3", "--period",
+            "0.1:1:3", "--json",
+        ],
+        "duty",
+    );
+    exits_1_with(
+        &[
+            "shi", "region", "--tf", EX2, "--hold", "spshi", "--duty", "nan:1:3", "--period",
+            "0.1:1:3", "--json",
+        ],
+        "grid",
+    );
+    exits_1_with(
+        &[
+            "shi", "region", "--tf", EX2, "--hold", "spshi", "--duty", "0.1:1:3", "--period",
+            "0.1:1:3", "--tol", "-1", "--json",
+        ],
+        "tolerance",
+    );
+    exits_1_with(&["sysid", "prbs", "--period", "nan", "--json"], "period");
+    exits_1_with(
+        &[
+            "shi",
+            "hil",
+            "--tf",
+            EX2,
+            "--resistance-ohm",
+            "-1000",
+            "--json",
+        ],
+        "resistance",
+    );
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("inf.json");
+    std::fs::write(&path, r#"{"A": [[1e400]], "B": [[1]], "C": [[1]]}"#).expect("write");
+    exits_1_with(
+        &[
+            "shi",
+            "discretize",
+            "--ss",
+            path.to_str().expect("utf-8"),
+            "--hold",
+            "zoshi",
+            "--period",
+            "0.5",
+            "--json",
+        ],
+        "state-space JSON",
+    );
+}
+
+#[test]
+fn without_json_the_commands_print_a_summary() {
+    let out = util::run_ok(&[
+        "shi",
+        "discretize",
+        "--tf",
+        EX1,
+        "--hold",
+        "ftshi",
+        "--period",
+        "0.5",
+        "--duty",
+        "0.8",
+    ]);
+    assert!(serde_json::from_str::<Value>(&out).is_err(), "{out}");
+    assert!(out.contains("minimum phase: yes"), "{out}");
+    let out = util::run_ok(&["shi", "zeros", "--tf", EX2]);
+    assert!(out.contains("bandwidth: 1.2270 Hz"), "{out}");
+    let out = util::run_ok(&["sysid", "prbs", "--order", "3"]);
+    assert!(out.contains("period 7"), "{out}");
+    let out = util::run_ok(&[
+        "shi", "region", "--tf", EX2, "--hold", "zoshi", "--duty", "1:1:1", "--period", "0.5:3:26",
+    ]);
+    assert!(out.contains("feasible from 1.248"), "{out}");
+}

@@ -619,4 +619,127 @@ mod tests {
         );
         assert!(matches!(r, Err(Error::DimensionMismatch { .. })));
     }
+
+    #[test]
+    fn state_space_json_reads_the_formats_shape() -> Result<(), Error> {
+        let sys = StateSpace::from_json(
+            r#"{"A": [[-1, 0], [1, -2]], "B": [[1], [0]], "C": [[0, 1]], "D": [[0.5]]}"#,
+        )?;
+        assert_eq!((sys.order(), sys.inputs(), sys.outputs()), (2, 1, 1));
+        assert_eq!(sys.a[(1, 0)], 1.0);
+        assert_eq!(sys.d[(0, 0)], 0.5);
+        for (text, is_expected) in [
+            (
+                r#"{"A": [[-1]], "B": [[1]], "C": [[1]], "E": [[0]]}"#,
+                "unknown field",
+            ),
+            (
+                r#"{"A": [[-1, 0], [1]], "B": [[1], [0]], "C": [[0, 1]]}"#,
+                "row 1 of A",
+            ),
+            (r#"{"A": [], "B": [[1]], "C": [[1]]}"#, "empty"),
+            (
+                r#"{"A": [[1e400]], "B": [[1]], "C": [[1]]}"#,
+                "state-space JSON",
+            ),
+            (r#"{"A": [[-1]], "B": [[1]]"#, "state-space JSON"),
+        ] {
+            match StateSpace::from_json(text) {
+                Err(e) => assert!(e.to_string().contains(is_expected), "{text}: {e}"),
+                Ok(_) => panic!("{text} was accepted"),
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Fuzzing of the `--ss` reader (bounded: a few hundred cases): random text and
+/// random matrices, huge entries included, give a system or a typed error; and a
+/// system read this way is discretised and its zeros found without a panic or a
+/// hang (the exponential and the eigenvalue iterations are capped).
+#[cfg(test)]
+mod fuzz {
+    use super::*;
+    use crate::hold::{Amplitude, Hold};
+    use proptest::prelude::*;
+
+    fn typed(e: &Error) -> bool {
+        matches!(
+            e,
+            Error::StateSpaceJson { .. }
+                | Error::DimensionMismatch { .. }
+                | Error::InvalidArgument { .. }
+        )
+    }
+
+    fn matrix_json(rows: &[Vec<f64>]) -> String {
+        let r: Vec<String> = rows
+            .iter()
+            .map(|r| {
+                let v: Vec<String> = r.iter().map(|x| format!("{x:e}")).collect();
+                format!("[{}]", v.join(", "))
+            })
+            .collect();
+        format!("[{}]", r.join(", "))
+    }
+
+    fn entry() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            -10.0f64..10.0,
+            (-300i32..300).prop_map(|e| 10f64.powi(e)),
+            (-300i32..300).prop_map(|e| -(10f64.powi(e))),
+            Just(0.0),
+        ]
+    }
+
+    fn matrix(max_rows: usize, max_cols: usize) -> impl Strategy<Value = Vec<Vec<f64>>> {
+        (1..=max_rows, 1..=max_cols).prop_flat_map(|(r, c)| {
+            proptest::collection::vec(proptest::collection::vec(entry(), c..=c), r..=r)
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
+
+        #[test]
+        fn random_text_is_a_typed_error(text in any::<String>()) {
+            match StateSpace::from_json(&text) {
+                Ok(_) => {}
+                Err(e) => prop_assert!(typed(&e), "{e:?}"),
+            }
+        }
+
+        #[test]
+        fn near_json_text_is_a_typed_error(text in r#"\{("[ABCDE]": ?\[\[[-0-9.e, \]\[]{0,12}\]\],? ?){0,5}\}"#) {
+            match StateSpace::from_json(&text) {
+                Ok(_) => {}
+                Err(e) => prop_assert!(typed(&e), "{text}: {e:?}"),
+            }
+        }
+
+        #[test]
+        fn random_systems_discretise_or_fail_cleanly(
+            a in matrix(3, 3),
+            b in matrix(3, 2),
+            c in matrix(2, 3),
+            period in 1e-3f64..10.0,
+        ) {
+            let text = format!(
+                r#"{{"A": {}, "B": {}, "C": {}}}"#,
+                matrix_json(&a),
+                matrix_json(&b),
+                matrix_json(&c)
+            );
+            match StateSpace::from_json(&text) {
+                Err(e) => prop_assert!(typed(&e), "{e:?}"),
+                Ok(sys) => {
+                    // Any outcome but a panic or a hang: a result or a typed error.
+                    let _ = crate::summary::discretization(
+                        &sys, Hold::Ftshi, period, 0.5, Amplitude::UnitHeight,
+                    );
+                    let _ = crate::summary::zeros_report(&sys);
+                }
+            }
+        }
+    }
 }

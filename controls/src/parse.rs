@@ -349,4 +349,106 @@ mod tests {
             }
         }
     }
+
+    // Regressions found while fuzzing (issue 16): each used to overflow the stack,
+    // build an enormous polynomial, or carry an overflow into the result.
+    #[test]
+    fn regression_deep_nesting_is_an_error_not_a_stack_overflow() {
+        let deep = format!("{}s{}", "(".repeat(100_000), ")".repeat(100_000));
+        assert!(matches!(parse_tf(&deep), Err(Error::Parse { .. })));
+        let signs = format!("{}s", "-".repeat(100_000));
+        assert!(matches!(parse_tf(&signs), Err(Error::Parse { .. })));
+        // Nesting within the limit still parses.
+        let ok = format!("1/{}s+1{}", "(".repeat(20), ")".repeat(20));
+        assert!(parse_tf(&ok).is_ok());
+    }
+
+    #[test]
+    fn regression_repeated_powers_are_bounded_in_degree() -> Result<(), Error> {
+        match parse_tf("((s+1)^64)^64") {
+            Err(Error::Parse { message, .. }) => assert!(message.contains("degree"), "{message}"),
+            other => panic!("expected a degree error, got {other:?}"),
+        }
+        assert_eq!(parse_tf("(s+1)^64")?.num.len(), 65);
+        Ok(())
+    }
+
+    #[test]
+    fn regression_overflowing_coefficients_are_a_parse_error() {
+        for expr in [
+            "1e308*1e308",
+            "1/(1e308*s*1e308)",
+            "(1e200*s+1)^2*(1e200*s+1)^2",
+        ] {
+            assert!(
+                matches!(parse_tf(expr), Err(Error::Parse { .. })),
+                "{expr}: {:?}",
+                parse_tf(expr)
+            );
+        }
+    }
+}
+
+/// Fuzzing with random and grammar-shaped input (bounded: a few thousand cases,
+/// about a second): the parser returns a transfer function with finite
+/// coefficients or a [`Error::Parse`], and never panics or loops.
+#[cfg(test)]
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn check(expr: &str) -> Result<(), TestCaseError> {
+        match parse_tf(expr) {
+            Ok(tf) => {
+                prop_assert!(!tf.den.is_empty());
+                prop_assert!(tf.num.iter().chain(&tf.den).all(|v| v.is_finite()));
+                prop_assert!(tf.num.len() <= MAX_DEGREE + 1 && tf.den.len() <= MAX_DEGREE + 1);
+                // Realising it never panics either (improper is a typed error).
+                let _ = tf.to_ss();
+            }
+            Err(Error::Parse { position, .. }) => {
+                prop_assert!(position <= expr.chars().count());
+            }
+            Err(other) => prop_assert!(false, "{expr:?}: untyped error {other:?}"),
+        }
+        Ok(())
+    }
+
+    /// Expressions built from the grammar, so most reach deep into the parser.
+    fn grammar() -> impl Strategy<Value = String> {
+        let leaf = prop_oneof![
+            Just("s".to_string()),
+            (0.0f64..1e3).prop_map(|v| format!("{v}")),
+            "[0-9]{1,3}(\\.[0-9]{0,3})?(e[-+]?[0-9]{1,3})?",
+        ];
+        leaf.prop_recursive(6, 64, 4, |inner| {
+            prop_oneof![
+                (inner.clone(), "[-+*/ ]", inner.clone())
+                    .prop_map(|(a, op, b)| format!("{a}{op}{b}")),
+                inner.clone().prop_map(|a| format!("({a})")),
+                (inner.clone(), 0u32..80).prop_map(|(a, k)| format!("({a})^{k}")),
+                (inner.clone(), 0u32..5).prop_map(|(a, k)| format!("({a})^-{k}")),
+                inner.prop_map(|a| format!("-{a}")),
+            ]
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 4000, ..ProptestConfig::default() })]
+
+        #[test]
+        fn random_text_never_panics(expr in "[-+*/^()sSe0-9. \\t]{0,48}") {
+            check(&expr)?;
+        }
+
+        #[test]
+        fn arbitrary_unicode_never_panics(expr in any::<String>()) {
+            check(&expr)?;
+        }
+
+        #[test]
+        fn grammar_shaped_input_never_panics(expr in grammar()) {
+            check(&expr)?;
+        }
+    }
 }
