@@ -215,3 +215,97 @@ fn sip_simulate_plot_best_writes_fig_3_14() -> Result<(), Box<dyn std::error::Er
     assert!(std::fs::metadata(&png)?.len() > 10_000);
     Ok(())
 }
+
+#[test]
+fn table_3_2_cases_and_their_best_reduction() {
+    let v = json(&["sip", "simulate", "--all", "--segment", "2", "--json"]);
+    let cases = v["cases"].as_array().expect("cases");
+    let ids: Vec<(String, f64)> = cases
+        .iter()
+        .map(|c| {
+            (
+                c["hold"].as_str().unwrap_or_default().to_string(),
+                c["period_s"].as_f64().unwrap_or(f64::NAN),
+            )
+        })
+        .collect();
+    assert_eq!(
+        ids,
+        [
+            ("spshi", 0.3),
+            ("spshi", 0.4),
+            ("ftshi", 0.3),
+            ("ftshi", 0.4)
+        ]
+        .map(|(h, p)| (h.to_string(), p))
+    );
+    // The overall best is the best of the cases, each computed from its segments.
+    let mut best = f64::NEG_INFINITY;
+    for c in cases {
+        let segs = c["segments"].as_array().expect("segments");
+        let base = segs[0]["x_abs_avg_mm"].as_f64().expect("number");
+        let min = segs[1..]
+            .iter()
+            .filter_map(|s| s["x_abs_avg_mm"].as_f64())
+            .fold(f64::INFINITY, f64::min);
+        let own = c["best_reduction_pct"].as_f64().expect("number");
+        assert!((own - 100.0 * (1.0 - min / base)).abs() < 1e-9);
+        best = best.max(own);
+    }
+    assert_eq!(v["best_reduction_pct"].as_f64(), Some(best));
+}
+
+#[test]
+fn segway_region_reports_its_smallest_period() {
+    let v = json(&[
+        "segway",
+        "region",
+        "--gain-rc",
+        "0.9",
+        "--duty",
+        "0.1:1:4",
+        "--period",
+        "0.05:1:20",
+        "--json",
+    ]);
+    let r = &v["regions"][0];
+    assert_eq!(r["gain_rc"].as_f64(), Some(0.9));
+    let smallest = r["smallest_period_by_duty"]
+        .as_array()
+        .expect("list")
+        .iter()
+        .filter_map(Value::as_f64)
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(r["smallest_feasible_period_s"].as_f64(), Some(smallest));
+    for key in [
+        "hold",
+        "duty",
+        "period",
+        "feasible",
+        "largest_duty_by_period",
+    ] {
+        assert!(r.get(key).is_some(), "missing {key}");
+    }
+}
+
+#[test]
+fn without_json_sip_and_segway_print_tables() {
+    let out = run_ok(&["sip", "design"]);
+    assert!(out.contains("Kd = ["), "{out}");
+    assert!(serde_json::from_str::<Value>(&out).is_err());
+    let out = run_ok(&[
+        "segway",
+        "tune",
+        "--gain-rc",
+        "0.9",
+        "--gain-rd",
+        "0.3",
+        "--segment",
+        "2",
+    ]);
+    assert!(out.contains("G_Rc = 0.9: best reduction"), "{out}");
+    let out = run_ok(&[
+        "sip", "region", "--hold", "spshi", "--duty", "0.1:1:5", "--period", "0.1:1:5",
+    ]);
+    assert!(out.starts_with("spshi: smallest feasible period"), "{out}");
+}
