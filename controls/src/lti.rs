@@ -653,14 +653,12 @@ mod tests {
     }
 }
 
-/// Fuzzing of the `--ss` reader (bounded: a few hundred cases): random text and
-/// random matrices, huge entries included, give a system or a typed error; and a
-/// system read this way is discretised and its zeros found without a panic or a
-/// hang (the exponential and the eigenvalue iterations are capped).
+/// Fuzzing of the `--ss` reader (bounded: a few hundred cases, well under a
+/// second): random text and near-JSON text give a system or a typed error, never
+/// a panic. ([`crate::summary`]'s fuzz test feeds random matrices through it.)
 #[cfg(test)]
 mod fuzz {
     use super::*;
-    use crate::hold::{Amplitude, Hold};
     use proptest::prelude::*;
 
     fn typed(e: &Error) -> bool {
@@ -670,32 +668,6 @@ mod fuzz {
                 | Error::DimensionMismatch { .. }
                 | Error::InvalidArgument { .. }
         )
-    }
-
-    fn matrix_json(rows: &[Vec<f64>]) -> String {
-        let r: Vec<String> = rows
-            .iter()
-            .map(|r| {
-                let v: Vec<String> = r.iter().map(|x| format!("{x:e}")).collect();
-                format!("[{}]", v.join(", "))
-            })
-            .collect();
-        format!("[{}]", r.join(", "))
-    }
-
-    fn entry() -> impl Strategy<Value = f64> {
-        prop_oneof![
-            -10.0f64..10.0,
-            (-300i32..300).prop_map(|e| 10f64.powi(e)),
-            (-300i32..300).prop_map(|e| -(10f64.powi(e))),
-            Just(0.0),
-        ]
-    }
-
-    fn matrix(max_rows: usize, max_cols: usize) -> impl Strategy<Value = Vec<Vec<f64>>> {
-        (1..=max_rows, 1..=max_cols).prop_flat_map(|(r, c)| {
-            proptest::collection::vec(proptest::collection::vec(entry(), c..=c), r..=r)
-        })
     }
 
     proptest! {
@@ -714,31 +686,6 @@ mod fuzz {
             match StateSpace::from_json(&text) {
                 Ok(_) => {}
                 Err(e) => prop_assert!(typed(&e), "{text}: {e:?}"),
-            }
-        }
-
-        #[test]
-        fn random_systems_discretise_or_fail_cleanly(
-            a in matrix(3, 3),
-            b in matrix(3, 2),
-            c in matrix(2, 3),
-            period in 1e-3f64..10.0,
-        ) {
-            let text = format!(
-                r#"{{"A": {}, "B": {}, "C": {}}}"#,
-                matrix_json(&a),
-                matrix_json(&b),
-                matrix_json(&c)
-            );
-            match StateSpace::from_json(&text) {
-                Err(e) => prop_assert!(typed(&e), "{e:?}"),
-                Ok(sys) => {
-                    // Any outcome but a panic or a hang: a result or a typed error.
-                    let _ = crate::summary::discretization(
-                        &sys, Hold::Ftshi, period, 0.5, Amplitude::UnitHeight,
-                    );
-                    let _ = crate::summary::zeros_report(&sys);
-                }
             }
         }
     }

@@ -170,6 +170,13 @@ impl fmt::Display for Discretization {
     }
 }
 
+/// A list of regions (or region reports), printed as `{"regions": [..]}`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Regions<T> {
+    /// The regions, in the order asked for.
+    pub regions: Vec<T>,
+}
+
 /// `orchard shi zeros`: zeros, poles and bandwidth of a (CT or DT) system.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ZerosReport {
@@ -570,5 +577,79 @@ mod tests {
         let r = prbs_report(5, None)?;
         assert_eq!((r.period, r.sequence.len(), r.balance), (31, 31, 1.0));
         Ok(())
+    }
+}
+
+/// Fuzzing: random small systems (entries from 1e-300 to 1e300) read through
+/// [`StateSpace::from_json`] are discretised and their zeros found with a result
+/// or a typed error, never a panic or a hang (the exponential and the eigenvalue
+/// iterations are capped). Bounded to a thousand cases, about a second.
+#[cfg(test)]
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn typed(e: &Error) -> bool {
+        matches!(
+            e,
+            Error::StateSpaceJson { .. }
+                | Error::DimensionMismatch { .. }
+                | Error::InvalidArgument { .. }
+        )
+    }
+
+    fn matrix_json(rows: &[Vec<f64>]) -> String {
+        let r: Vec<String> = rows
+            .iter()
+            .map(|r| {
+                let v: Vec<String> = r.iter().map(|x| format!("{x:e}")).collect();
+                format!("[{}]", v.join(", "))
+            })
+            .collect();
+        format!("[{}]", r.join(", "))
+    }
+
+    fn entry() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            -10.0f64..10.0,
+            (-300i32..300).prop_map(|e| 10f64.powi(e)),
+            (-300i32..300).prop_map(|e| -(10f64.powi(e))),
+            Just(0.0),
+        ]
+    }
+
+    fn matrix(max_rows: usize, max_cols: usize) -> impl Strategy<Value = Vec<Vec<f64>>> {
+        (1..=max_rows, 1..=max_cols).prop_flat_map(|(r, c)| {
+            proptest::collection::vec(proptest::collection::vec(entry(), c..=c), r..=r)
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
+
+        #[test]
+        fn random_systems_discretise_or_fail_cleanly(
+            a in matrix(3, 3),
+            b in matrix(3, 2),
+            c in matrix(2, 3),
+            period in 1e-3f64..10.0,
+        ) {
+            let text = format!(
+                r#"{{"A": {}, "B": {}, "C": {}}}"#,
+                matrix_json(&a),
+                matrix_json(&b),
+                matrix_json(&c)
+            );
+            match StateSpace::from_json(&text) {
+                Err(e) => prop_assert!(typed(&e), "{e:?}"),
+                Ok(sys) => {
+                    // Any outcome but a panic or a hang: a result or a typed error.
+                    let _ = discretization(
+                        &sys, Hold::Ftshi, period, 0.5, Amplitude::UnitHeight,
+                    );
+                    let _ = zeros_report(&sys);
+                }
+            }
+        }
     }
 }

@@ -10,6 +10,7 @@ use orchard_controls::region::Grid;
 use orchard_controls::sim::plots::{plot_run, plot_tune};
 use orchard_controls::sim::segway::SegwayParams;
 use orchard_controls::sim::segway_experiment::{self as ms, G_RC_SWEEP, G_RD_SWEEP, SegwayConfig};
+use orchard_controls::summary::Regions;
 use orchard_controls::tables::{self, SegwayRegionReport, SegwayRunSummary};
 
 use super::shi::emit;
@@ -294,7 +295,7 @@ fn segway_region(
         .map(|(g, r)| SegwayRegionReport::new(r, *g))
         .collect();
     if json {
-        print_json(&serde_json::json!({ "regions": reports }))
+        print_json(&Regions { regions: reports })
     } else {
         for r in &reports {
             println!("{r}");

@@ -325,7 +325,7 @@ pub fn run_shi(args: ShiArgs) -> anyhow::Result<ExitCode> {
             pb.finish_and_clear();
             plot::plot_regions(&plot_path, &regions, &title)?;
             if json {
-                print_json(&serde_json::json!({ "regions": regions }))?;
+                print_json(&summary::Regions { regions })?;
             } else {
                 for r in &regions {
                     println!("{r}");

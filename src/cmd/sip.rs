@@ -16,6 +16,7 @@ use orchard_controls::sim::plots::{
 };
 use orchard_controls::sim::segway::SegwayModel;
 use orchard_controls::sim::sip::{self, SipConfig};
+use orchard_controls::summary::Regions;
 use orchard_controls::tables::{self, SipCases, SipRegionReport, SipRunSummary, TABLE_3_2_CASES};
 
 use super::shi::emit;
@@ -393,7 +394,7 @@ fn sip_region(
     let reports: Vec<SipRegionReport<'_>> = regions.iter().map(SipRegionReport::from).collect();
     match (json, reports.as_slice()) {
         (true, [one]) => print_json(one),
-        (true, _) => print_json(&serde_json::json!({ "regions": reports })),
+        (true, _) => print_json(&Regions { regions: reports }),
         (false, _) => {
             for r in &reports {
                 println!("{r}");
