@@ -33,6 +33,14 @@ pub enum Error {
         /// What went wrong.
         reason: String,
     },
+    /// A per-frame canopy measurement file could not be read.
+    #[error("canopy frames, {location}: {message}")]
+    Frames {
+        /// Line (CSV), `json` or `file`.
+        location: String,
+        /// What is wrong.
+        message: String,
+    },
     /// Drawing a gimbal plot failed.
     #[error("plotting {file}: {message}")]
     GimbalPlot {

@@ -1,9 +1,12 @@
 //! Auto-tuners, all run on the same simulated plant, one axis at a time
 //! (the other axes hold with safe low gains meanwhile):
 //!
-//! - [`Method::Relay`]: relay feedback on the rate loop (K. J. Astrom and
-//!   T. Hagglund, Automatica 1984) giving the ultimate gain and period, then
-//!   Ziegler-Nichols or Tyreus-Luyben PID rules.
+//! - [`Method::Relay`]: biased relay feedback with hysteresis on the rate
+//!   loop (K. J. Astrom and T. Hagglund, Automatica 1984), a ring-down check
+//!   that tells the bracket resonance from the rigid-body critical point, a
+//!   notch on the resonance, then an Astrom-Hagglund phase/gain-margin design
+//!   on the critical point (or the Ziegler-Nichols / Tyreus-Luyben rules) and
+//!   a margin check that backs the gains off to PM >= 45 deg, GM >= 6 dB.
 //! - [`Method::Sweep`]: chirp identification 1-150 Hz of the torque-to-gyro
 //!   response, inertia and latency fit, automatic notch placement at the
 //!   resonances, then loop shaping on the measured response (the idea of
@@ -29,7 +32,7 @@ pub use relay::RelayRule;
 /// A tuning method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
-    /// Relay feedback with a PID rule.
+    /// Relay feedback with a PID rule and the margin check.
     Relay(RelayRule),
     /// Chirp identification and loop shaping.
     Sweep,
@@ -41,6 +44,7 @@ impl Method {
     /// The method's name.
     pub fn name(&self) -> &'static str {
         match self {
+            Method::Relay(RelayRule::AstromHagglund) => "relay (Astrom-Hagglund margins)",
             Method::Relay(RelayRule::ZieglerNichols) => "relay (Ziegler-Nichols)",
             Method::Relay(RelayRule::TyreusLuyben) => "relay (Tyreus-Luyben)",
             Method::Sweep => "sweep",

@@ -16,6 +16,11 @@
 //! fed forward (integrated into the pitch command and as a rate command),
 //! which removes the servo's ramp lag (latency plus integrator lag). The
 //! baseline is the same servo without the estimate.
+//!
+//! [`track_frames`] replaces the synthetic target by per-frame canopy
+//! measurements of a row video ([`frames`]).
+
+pub mod frames;
 
 use std::collections::VecDeque;
 
@@ -29,6 +34,8 @@ use crate::Error;
 use crate::config::GimbalConfig;
 use crate::disturbance::Disturbances;
 use crate::sim::{Command, Hook, Observation, RunOptions, run};
+
+use frames::CanopyMeasurements;
 
 /// Tracking scenario.
 #[derive(Debug, Clone, PartialEq)]
@@ -141,6 +148,8 @@ impl TrackConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Strategy {
+    /// No tracking: the gimbal holds its initial pitch.
+    Hold,
     /// RLS drift estimation with prediction and rate feed-forward.
     Adaptive,
     /// Integrating visual servo.
@@ -178,14 +187,53 @@ struct TrackHook<'a> {
     series: Vec<[f64; 5]>,
     tick: u64,
     warmup_s: f64,
+    /// Replayed frames: `(exposure time, elevation)` of the frames where the
+    /// band was found, the focal length in px, and the next frame to expose.
+    replay: Option<Replay>,
+}
+
+struct Replay {
+    frames: Vec<(f64, f64)>,
+    focal_px: f64,
+    next: usize,
+}
+
+impl Replay {
+    /// The band's elevation at `t`, interpolated between frames.
+    fn elevation(&self, t: f64) -> f64 {
+        let f = &self.frames;
+        let k = f.partition_point(|s| s.0 <= t);
+        match (k.checked_sub(1).and_then(|i| f.get(i)), f.get(k)) {
+            (Some(a), Some(b)) => a.1 + (b.1 - a.1) * (t - a.0) / (b.0 - a.0),
+            (Some(a), None) => a.1,
+            (None, Some(b)) => b.1,
+            (None, None) => 0.0,
+        }
+    }
 }
 
 impl TrackHook<'_> {
     fn deg_per_px(&self) -> f64 {
-        self.tc.vfov_deg / self.tc.height_px
+        match &self.replay {
+            // Small angles about the boresight: px = f tan(e) ~ f e.
+            Some(r) => (1.0 / r.focal_px).to_degrees(),
+            None => self.tc.vfov_deg / self.tc.height_px,
+        }
+    }
+
+    /// The band's offset from the image centre for a pointing error `e` rad, px.
+    fn offset_px(&self, e: f64) -> f64 {
+        match &self.replay {
+            Some(r) => r.focal_px * e.tan(),
+            None => e / self.deg_per_px().to_radians(),
+        }
     }
 
     fn advance_drone(&mut self, t: f64) {
+        if let Some(r) = &self.replay {
+            self.target = r.elevation(t);
+            return;
+        }
         let tc = self.tc;
         let n: f64 = StandardNormal.sample(&mut self.drone.rng);
         self.drone.v_walk += tc.drift_walk_mps_rt_s * self.dt.sqrt() * n;
@@ -200,7 +248,10 @@ impl TrackHook<'_> {
 impl Hook for TrackHook<'_> {
     fn command(&mut self, t: f64, cmd: &mut Command) {
         if t == 0.0 && self.tick == 0 {
-            self.target = (self.drone.h / self.tc.standoff_m).atan();
+            self.target = match &self.replay {
+                Some(r) => r.elevation(0.0),
+                None => (self.drone.h / self.tc.standoff_m).atan(),
+            };
             self.cmd_pitch = self.target;
             self.theta = Vector2::new(self.target, 0.0);
         }
@@ -219,8 +270,18 @@ impl Hook for TrackHook<'_> {
         self.advance_drone(t);
         self.cam_pitch = o.command.angles.y - o.error.y;
         let dpp = self.deg_per_px().to_radians();
-        // Expose a frame.
-        if t >= self.next_frame {
+        // Expose a frame: a replayed one at its own time, or a synthetic one.
+        if let Some(r) = &mut self.replay {
+            while let Some(&(t_f, _)) = r.frames.get(r.next) {
+                if t_f > t {
+                    break;
+                }
+                let e = r.frames[r.next].1;
+                let px = r.focal_px * (e - self.cam_pitch).tan();
+                self.pending.push_back((t + self.tc.latency_s, t, px));
+                r.next += 1;
+            }
+        } else if t >= self.next_frame {
             let n: f64 = StandardNormal.sample(&mut self.rng);
             let px = (self.target - self.cam_pitch) / dpp + self.tc.pixel_noise_px * n;
             self.pending.push_back((t + self.tc.latency_s, t, px));
@@ -256,10 +317,11 @@ impl Hook for TrackHook<'_> {
                 Strategy::Servo => {
                     self.cmd_pitch += self.tc.servo_gain * px * dpp;
                 }
+                Strategy::Hold => {}
             }
         }
         if t >= self.warmup_s {
-            let e_px = (self.target - self.cam_pitch) / dpp;
+            let e_px = self.offset_px(self.target - self.cam_pitch);
             self.sum_sq_px += e_px * e_px;
             self.n += 1.0;
             self.peak_px = self.peak_px.max(e_px.abs());
@@ -272,7 +334,7 @@ impl Hook for TrackHook<'_> {
                 t,
                 self.target.to_degrees(),
                 self.cam_pitch.to_degrees(),
-                (self.target - self.cam_pitch) / dpp,
+                self.offset_px(self.target - self.cam_pitch),
                 self.theta[1].to_degrees(),
             ]);
         }
@@ -337,67 +399,7 @@ pub struct TrackReport {
 pub fn track(cfg: &GimbalConfig, tc: &TrackConfig) -> Result<TrackReport, Error> {
     cfg.validate()?;
     tc.validate()?;
-    let one = |strategy: Strategy| -> TrackRun {
-        let dt = 1.0 / cfg.sim.control_rate_hz;
-        let mut h = TrackHook {
-            tc,
-            strategy,
-            dt,
-            drone: Drone {
-                h: tc.height_above_canopy_m,
-                v_walk: 0.0,
-                rng: ChaCha8Rng::seed_from_u64(tc.seed),
-            },
-            next_frame: 0.0,
-            pending: VecDeque::with_capacity(8),
-            rng: ChaCha8Rng::seed_from_u64(tc.seed ^ 0x1ab),
-            theta: Vector2::zeros(),
-            p: Matrix2::identity() * 1e3,
-            t_model: 0.0,
-            cmd_pitch: 0.0,
-            rate_ff: 0.0,
-            cam_pitch: 0.0,
-            target: 0.0,
-            sum_sq_px: 0.0,
-            n: 0.0,
-            peak_px: 0.0,
-            series: Vec::with_capacity((tc.duration_s * 100.0) as usize + 2),
-            tick: 0,
-            warmup_s: 2.0_f64.min(tc.duration_s / 2.0),
-        };
-        let s = run(
-            cfg,
-            &RunOptions {
-                duration_s: tc.duration_s,
-                disturbances: Disturbances::ALL,
-                sensor_noise: true,
-                seed: 900,
-            },
-            &mut h,
-        );
-        let tail: Vec<&[f64; 5]> = h
-            .series
-            .iter()
-            .filter(|s| s[0] >= tc.duration_s - 5.0)
-            .collect();
-        let drift_true = match (tail.first(), tail.last()) {
-            (Some(a), Some(b)) if b[0] > a[0] => (b[1] - a[1]) / (b[0] - a[0]),
-            _ => 0.0,
-        };
-        TrackRun {
-            strategy,
-            rms_offset_px: (h.sum_sq_px / h.n.max(1.0)).sqrt(),
-            peak_offset_px: h.peak_px,
-            drift_estimate_deg_s: if strategy == Strategy::Adaptive {
-                h.theta[1].to_degrees()
-            } else {
-                0.0
-            },
-            drift_true_deg_s: drift_true,
-            diverged: s.diverged,
-            series: h.series,
-        }
-    };
+    let one = |strategy: Strategy| run_one(cfg, tc, strategy, None);
     let adaptive = one(Strategy::Adaptive);
     let servo = one(Strategy::Servo);
     let improvement_pct = if servo.rms_offset_px > 0.0 {
@@ -409,6 +411,150 @@ pub fn track(cfg: &GimbalConfig, tc: &TrackConfig) -> Result<TrackReport, Error>
         adaptive,
         servo,
         deg_per_px: tc.vfov_deg / tc.height_px,
+        improvement_pct,
+    })
+}
+
+fn run_one(
+    cfg: &GimbalConfig,
+    tc: &TrackConfig,
+    strategy: Strategy,
+    replay: Option<Replay>,
+) -> TrackRun {
+    let dt = 1.0 / cfg.sim.control_rate_hz;
+    let mut h = TrackHook {
+        tc,
+        strategy,
+        dt,
+        drone: Drone {
+            h: tc.height_above_canopy_m,
+            v_walk: 0.0,
+            rng: ChaCha8Rng::seed_from_u64(tc.seed),
+        },
+        next_frame: 0.0,
+        pending: VecDeque::with_capacity(8),
+        rng: ChaCha8Rng::seed_from_u64(tc.seed ^ 0x1ab),
+        theta: Vector2::zeros(),
+        p: Matrix2::identity() * 1e3,
+        t_model: 0.0,
+        cmd_pitch: 0.0,
+        rate_ff: 0.0,
+        cam_pitch: 0.0,
+        target: 0.0,
+        sum_sq_px: 0.0,
+        n: 0.0,
+        peak_px: 0.0,
+        series: Vec::with_capacity((tc.duration_s * 100.0) as usize + 2),
+        tick: 0,
+        warmup_s: 2.0_f64.min(tc.duration_s / 2.0),
+        replay,
+    };
+    let s = run(
+        cfg,
+        &RunOptions {
+            duration_s: tc.duration_s,
+            disturbances: Disturbances::ALL,
+            sensor_noise: true,
+            seed: 900,
+        },
+        &mut h,
+    );
+    let tail: Vec<&[f64; 5]> = h
+        .series
+        .iter()
+        .filter(|s| s[0] >= tc.duration_s - 5.0)
+        .collect();
+    let drift_true = match (tail.first(), tail.last()) {
+        (Some(a), Some(b)) if b[0] > a[0] => (b[1] - a[1]) / (b[0] - a[0]),
+        _ => 0.0,
+    };
+    TrackRun {
+        strategy,
+        rms_offset_px: (h.sum_sq_px / h.n.max(1.0)).sqrt(),
+        peak_offset_px: h.peak_px,
+        drift_estimate_deg_s: if strategy == Strategy::Adaptive {
+            h.theta[1].to_degrees()
+        } else {
+            0.0
+        },
+        drift_true_deg_s: drift_true,
+        diverged: s.diverged,
+        series: h.series,
+    }
+}
+
+/// Tracking on replayed frames: no tracking, the servo and the adaptive loop.
+#[derive(Debug, Clone, Serialize)]
+pub struct FrameTrackReport {
+    /// The gimbal holds its initial pitch (no tracking).
+    pub hold: TrackRun,
+    /// Integrating servo.
+    pub servo: TrackRun,
+    /// Adaptive (RLS) loop.
+    pub adaptive: TrackRun,
+    /// Frames in the log, and those where the band was found.
+    pub frames: usize,
+    /// Frames where the band was found.
+    pub frames_found: usize,
+    /// Length of the replay, s.
+    pub duration_s: f64,
+    /// Improvement of the RMS band offset of the better tracking loop over no tracking, %.
+    pub improvement_pct: f64,
+}
+
+/// Replays per-frame canopy measurements through the gimbal simulation
+/// under the flight profile, with each outer loop (see [`frames`]). The
+/// replay lasts from the first to the last frame; `tc.latency_s`,
+/// `tc.servo_gain` and `tc.forgetting` are used, its synthetic-drone fields
+/// are not.
+///
+/// # Errors
+/// [`Error::InvalidConfig`] for a bad gimbal or tracking config, and
+/// [`Error::Frames`] when fewer than two frames found the band.
+pub fn track_frames(
+    cfg: &GimbalConfig,
+    tc: &TrackConfig,
+    log: &dyn CanopyMeasurements,
+) -> Result<FrameTrackReport, Error> {
+    cfg.validate()?;
+    let all = log.frames();
+    let t0 = all.first().map_or(0.0, |f| f.t_s);
+    let found: Vec<(f64, f64)> = (0..all.len())
+        .filter_map(|k| log.elevation_rad(k).map(|e| (all[k].t_s - t0, e)))
+        .collect();
+    if found.len() < 2 {
+        return Err(Error::Frames {
+            location: "frames".into(),
+            message: "the canopy band was found in fewer than two frames".into(),
+        });
+    }
+    let duration_s = found[found.len() - 1].0.max(all[all.len() - 1].t_s - t0);
+    let tc = TrackConfig {
+        duration_s,
+        ..tc.clone()
+    };
+    tc.validate()?;
+    let replay = || Replay {
+        frames: found.clone(),
+        focal_px: log.focal_px(),
+        next: 0,
+    };
+    let hold = run_one(cfg, &tc, Strategy::Hold, Some(replay()));
+    let servo = run_one(cfg, &tc, Strategy::Servo, Some(replay()));
+    let adaptive = run_one(cfg, &tc, Strategy::Adaptive, Some(replay()));
+    let best = servo.rms_offset_px.min(adaptive.rms_offset_px);
+    let improvement_pct = if hold.rms_offset_px > 0.0 {
+        (1.0 - best / hold.rms_offset_px) * 100.0
+    } else {
+        0.0
+    };
+    Ok(FrameTrackReport {
+        hold,
+        servo,
+        adaptive,
+        frames: all.len(),
+        frames_found: found.len(),
+        duration_s,
         improvement_pct,
     })
 }
@@ -444,6 +590,48 @@ mod tests {
             "{}",
             r.adaptive.rms_offset_px
         );
+        Ok(())
+    }
+
+    #[test]
+    fn tracking_from_frames_removes_most_of_the_band_offset() -> Result<(), Error> {
+        use frames::SyntheticRow;
+        // A row with a 1.2 m rise of the canopy over 20 s and a hard-mounted
+        // camera pitching +-4 deg at 0.5 Hz (drone pitch disturbance).
+        let row = SyntheticRow {
+            duration_s: 20.0,
+            frame_rate_hz: 30.0,
+            standoff_m: 6.1,
+            image_height_px: 512.0,
+            vfov_deg: 35.0,
+            row_noise_px: 0.7,
+            seed: 3,
+        };
+        let height = |t: f64| 1.0 - 1.2 * (t / 20.0).min(1.0) + 0.3 * (0.4 * t).sin();
+        let log = row.render(height, |t| 4.0 * (std::f64::consts::PI * t).sin());
+        let mut cfg = GimbalConfig::default();
+        cfg.sim.duration_s = 20.0;
+        let r = track_frames(&cfg, &TrackConfig::default(), &log)?;
+        for run in [&r.hold, &r.servo, &r.adaptive] {
+            assert!(run.diverged.is_none(), "{:?}", run.diverged);
+        }
+        // No tracking: the offset is the elevation change itself. The rise
+        // alone moves the band by f (atan(1.3/D) - atan(-0.2/D)) px.
+        let f = 256.0 / 17.5f64.to_radians().tan();
+        let swing = f * ((1.3f64 / 6.1).atan() - (-0.5f64 / 6.1).atan());
+        assert!(
+            r.hold.peak_offset_px > 0.5 * swing,
+            "{} vs {swing}",
+            r.hold.peak_offset_px
+        );
+        // The drone pitch does not reach the image: the elevation from the
+        // frames is the world's, and the gimbal holds the camera level.
+        assert!(r.servo.rms_offset_px < 0.25 * r.hold.rms_offset_px, "{r:?}");
+        assert!(
+            r.adaptive.rms_offset_px < 0.25 * r.hold.rms_offset_px,
+            "{r:?}"
+        );
+        assert!(r.improvement_pct > 75.0);
         Ok(())
     }
 }
