@@ -294,20 +294,20 @@ fn parse_timing(line: &str) -> Option<(f64, f64, bool)> {
     Some((a, b, ov_a || ov_b))
 }
 
-/// Removes `<...>` tags.
+/// Removes `<...>` tags (each becomes a space).
 fn strip_tags(s: &str, out: &mut String) {
-    let mut in_tag = false;
-    for c in s.chars() {
-        match c {
-            '<' => in_tag = true,
-            '>' if in_tag => {
-                in_tag = false;
+    let mut rest = s;
+    while let Some(i) = rest.find('<') {
+        out.push_str(&rest[..i]);
+        match rest[i..].find('>') {
+            Some(j) => {
                 out.push(' ');
+                rest = &rest[i + j + 1..];
             }
-            _ if !in_tag => out.push(c),
-            _ => {}
+            None => return,
         }
     }
+    out.push_str(rest);
 }
 
 /// Finds `NAME(` / `NAME (` groups and returns their comma-separated values
@@ -340,11 +340,11 @@ fn call_groups<'a>(body: &'a str, name: &str) -> Vec<Vec<&'a str>> {
 /// `key : value` pairs: a key is the identifier right before a colon; the
 /// value is the next whitespace-separated token.
 fn key_values(body: &str, mut f: impl FnMut(&str, &str)) {
-    let cleaned: String = body
-        .chars()
-        .map(|c| if matches!(c, '[' | ']' | ',') { ' ' } else { c })
+    // Delimiters are ASCII, so every split point is a char boundary.
+    let tokens: Vec<&str> = body
+        .split(|c: char| c.is_ascii_whitespace() || matches!(c, '[' | ']' | ','))
+        .filter(|t| !t.is_empty())
         .collect();
-    let tokens: Vec<&str> = cleaned.split_whitespace().collect();
     let mut i = 0;
     while i < tokens.len() {
         let tok = tokens[i];
@@ -375,8 +375,11 @@ fn key_values(body: &str, mut f: impl FnMut(&str, &str)) {
 fn find_datetime(body: &str) -> Option<String> {
     let b = body.as_bytes();
     let digit = |i: usize| b.get(i).is_some_and(u8::is_ascii_digit);
-    let mut i = 0;
-    while i + 19 <= b.len() {
+    for (p, _) in body.match_indices(['-', '.']) {
+        if p < 4 || p - 4 + 19 > b.len() {
+            continue;
+        }
+        let i = p - 4;
         let date_ok = (0..4).all(|k| digit(i + k))
             && matches!(b[i + 4], b'-' | b'.')
             && digit(i + 5)
@@ -418,7 +421,6 @@ fn find_datetime(body: &str) -> Option<String> {
                 format!("{date}.{frac}")
             });
         }
-        i += 1;
     }
     None
 }
@@ -427,8 +429,15 @@ fn find_datetime(body: &str) -> Option<String> {
 fn read_cue(body: &str) -> CueFields {
     let mut c = CueFields::default();
     key_values(body, |k, v| {
-        let k = k.to_ascii_lowercase();
-        match k.as_str() {
+        if k.len() > 12 {
+            return;
+        }
+        let mut low = [0u8; 12];
+        for (d, s) in low.iter_mut().zip(k.bytes()) {
+            *d = s.to_ascii_lowercase();
+        }
+        let k = std::str::from_utf8(&low[..k.len()]).unwrap_or("");
+        match k {
             "latitude" | "lat" => c.lat = Field::parse(v),
             "longitude" | "longtitude" | "lon" | "lng" => c.lon = Field::parse(v),
             "altitude" | "alt" => c.altitude = Field::parse(v),
@@ -445,6 +454,10 @@ fn read_cue(body: &str) -> CueFields {
             _ => {}
         }
     });
+    if !body.contains('(') {
+        c.captured_at = find_datetime(body);
+        return c;
+    }
     if let Some(g) = call_groups(body, "GPS").into_iter().next() {
         if g.len() >= 2 {
             c.gps = Some((Field::parse(g[0]), Field::parse(g[1])));
