@@ -8,7 +8,7 @@ use serde_json::Value;
 use crate::util::{run, run_ok};
 
 fn sample_orchard() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("gimbal/data/ORCHARD.toml")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("route/data/ORCHARD.toml")
 }
 
 fn golden_dir() -> PathBuf {
@@ -45,8 +45,66 @@ const DESCENT_FT_S: f64 = 5.0;
 const TURN_S: f64 = 5.0;
 const M_PER_FT: f64 = 0.3048;
 
-/// Flight time recomputed from a written `.waypoints` file alone: great-circle
-/// distances (haversine) between successive positions at the speeds the
+/// Geodesic distance (ft) on the WGS-84 ellipsoid by Vincenty's inverse formula
+/// (T. Vincenty, Survey Review 23(176), 1975): an implementation independent of the
+/// planner's (Karney's algorithms via geographiclib-rs), iterated to 1e-12 rad,
+/// far below a millimetre for points a few km apart.
+fn vincenty_ft(a: (f64, f64), b: (f64, f64)) -> f64 {
+    let (sa, sf) = (6_378_137.0_f64, 1.0 / 298.257_223_563);
+    let sb = sa * (1.0 - sf);
+    let u1 = ((1.0 - sf) * a.0.to_radians().tan()).atan();
+    let u2 = ((1.0 - sf) * b.0.to_radians().tan()).atan();
+    let l = (b.1 - a.1).to_radians();
+    let (su1, cu1, su2, cu2) = (u1.sin(), u1.cos(), u2.sin(), u2.cos());
+    let mut lambda = l;
+    let (mut ss, mut cs, mut sigma, mut c2a, mut c2sm) = (0.0, 1.0, 0.0, 1.0, 1.0);
+    for _ in 0..200 {
+        let (sl, cl) = lambda.sin_cos();
+        ss = ((cu2 * sl).powi(2) + (cu1 * su2 - su1 * cu2 * cl).powi(2)).sqrt();
+        if ss == 0.0 {
+            return 0.0;
+        }
+        cs = su1 * su2 + cu1 * cu2 * cl;
+        sigma = ss.atan2(cs);
+        let sin_alpha = cu1 * cu2 * sl / ss;
+        c2a = 1.0 - sin_alpha * sin_alpha;
+        c2sm = if c2a == 0.0 {
+            0.0
+        } else {
+            cs - 2.0 * su1 * su2 / c2a
+        };
+        let c = sf / 16.0 * c2a * (4.0 + sf * (4.0 - 3.0 * c2a));
+        let prev = lambda;
+        lambda = l
+            + (1.0 - c)
+                * sf
+                * sin_alpha
+                * (sigma + c * ss * (c2sm + c * cs * (-1.0 + 2.0 * c2sm * c2sm)));
+        if (lambda - prev).abs() < 1e-12 {
+            break;
+        }
+    }
+    let u_sq = c2a * (sa * sa - sb * sb) / (sb * sb);
+    let big_a = 1.0 + u_sq / 16384.0 * (4096.0 + u_sq * (-768.0 + u_sq * (320.0 - 175.0 * u_sq)));
+    let big_b = u_sq / 1024.0 * (256.0 + u_sq * (-128.0 + u_sq * (74.0 - 47.0 * u_sq)));
+    let ds = big_b
+        * ss
+        * (c2sm
+            + big_b / 4.0
+                * (cs * (-1.0 + 2.0 * c2sm * c2sm)
+                    - big_b / 6.0 * c2sm * (-3.0 + 4.0 * ss * ss) * (-3.0 + 4.0 * c2sm * c2sm)));
+    sb * big_a * (sigma - ds) / M_PER_FT
+}
+
+#[test]
+fn vincenty_reference_is_right() {
+    // FORMATS.md section 6 example row: 321.68521652004995 ft (Python geographiclib 2.1).
+    let d = vincenty_ft((42.8735, -85.2590), (42.8735, -85.2578));
+    assert!((d - 321.685_216_520_05).abs() < 1e-5, "{d}");
+}
+
+/// Flight time recomputed from a written `.waypoints` file alone: WGS-84 geodesic
+/// distances ([`vincenty_ft`]) between successive positions at the speeds the
 /// DO_CHANGE_SPEED items set, plus climb, descent and one turn per filmed leg.
 fn time_from_waypoints(text: &str) -> f64 {
     let mut lines = text.lines();
@@ -60,14 +118,7 @@ fn time_from_waypoints(text: &str) -> f64 {
         .collect();
     assert_eq!(rows[0][0], 0.0, "row 0 is home");
     let home = (rows[0][8], rows[0][9]);
-    let hav = |a: (f64, f64), b: (f64, f64)| {
-        let r = 6_371_008.8 / M_PER_FT;
-        let (p1, p2) = (a.0.to_radians(), b.0.to_radians());
-        let dp = p2 - p1;
-        let dl = (b.1 - a.1).to_radians();
-        let h = (dp / 2.0).sin().powi(2) + p1.cos() * p2.cos() * (dl / 2.0).sin().powi(2);
-        2.0 * r * h.sqrt().asin()
-    };
+    let dist = vincenty_ft;
     let mut t = ALT_FT / CLIMB_FT_S + ALT_FT / DESCENT_FT_S;
     let mut at = home;
     let mut speed = f64::NAN;
@@ -77,11 +128,11 @@ fn time_from_waypoints(text: &str) -> f64 {
             16 => {
                 assert_eq!(r[2], 3.0, "waypoints use relative altitude");
                 assert!((r[10] - ALT_FT * M_PER_FT).abs() < 1e-3);
-                t += hav(at, (r[8], r[9])) / speed;
+                t += dist(at, (r[8], r[9])) / speed;
                 at = (r[8], r[9]);
             }
             2500 => t += TURN_S,
-            20 => t += hav(at, home) / speed,
+            20 => t += dist(at, home) / speed,
             _ => {}
         }
     }
@@ -109,7 +160,7 @@ fn coverage_plan_files_and_constraints() {
     for (i, so) in sorties.iter().enumerate() {
         let n = i + 1;
         assert_eq!(so["index"], n);
-        for ext in ["plan", "waypoints", "litchi.csv", "kml"] {
+        for ext in ["plan", "waypoints", "litchi.csv", "kml", "kmz"] {
             assert!(
                 out.join(format!("sortie-{n}.{ext}")).is_file(),
                 "sortie-{n}.{ext}"
@@ -135,6 +186,31 @@ fn coverage_plan_files_and_constraints() {
         );
         let litchi = read(&out.join(format!("sortie-{n}.litchi.csv")));
         assert!(litchi.lines().count() - 1 <= 99);
+        // The DJI WPML KMZ flies the same waypoints as the .waypoints file.
+        let kmz = std::fs::read(out.join(format!("sortie-{n}.kmz"))).expect("kmz");
+        let m = orchard_route::wpml::read_kmz(&kmz).expect("valid kmz");
+        let wpl: Vec<(f64, f64)> = read(&out.join(format!("sortie-{n}.waypoints")))
+            .lines()
+            .skip(2)
+            .filter(|l| l.split('\t').nth(3) == Some("16"))
+            .map(|l| {
+                let f: Vec<f64> = l.split('\t').map(|x| x.parse().expect("number")).collect();
+                (f[8], f[9])
+            })
+            .collect();
+        assert_eq!(m.waylines.len(), wpl.len());
+        for (w, (lat, lon)) in m.waylines.iter().zip(&wpl) {
+            assert!((w.pos.lat - lat).abs() < 1e-9 && (w.pos.lon - lon).abs() < 1e-9);
+            assert!((w.height_m - ALT_FT * M_PER_FT).abs() < 1e-9);
+        }
+        let has = |a: &str| {
+            m.waylines
+                .iter()
+                .filter(|w| w.actions.iter().any(|x| x == a))
+                .count()
+        };
+        assert_eq!(has("startRecord"), wpl.len() / 2);
+        assert_eq!(has("stopRecord"), wpl.len() / 2);
     }
     rows.sort();
     assert_eq!(rows, ["A", "B", "C", "D", "E", "F", "G", "H"]);
@@ -372,11 +448,11 @@ fn alarms_feed_a_targeted_plan() {
     let manifests: String = (1..=s["sorties"].as_array().map_or(0, Vec::len))
         .map(|n| read(&dir.path().join(format!("t/sortie-{n}.manifest.toml"))))
         .collect();
-    // The drafts are manifests the thermal pipeline accepts as they are.
-    #[cfg(feature = "vision")]
+    // The drafts are manifests the thermal pipeline accepts as they are (the
+    // manifest parser `orchard inspect` uses).
     for n in 1..=s["sorties"].as_array().map_or(0, Vec::len) {
         let path = dir.path().join(format!("t/sortie-{n}.manifest.toml"));
-        let m = orchard_datasets::formats::Manifest::load(&path)
+        let m = orchard_formats::Manifest::load(&path)
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         assert!(m.rows.iter().all(|r| !r.emitter_positions().is_empty()));
     }
@@ -445,4 +521,90 @@ fn inline_eval_meets_targets() {
     assert!(v["gusher_recall"].as_f64().unwrap_or(0.0) >= 0.95, "{v}");
     assert!(v["false_alarm_rate"].as_f64().unwrap_or(1.0) <= 0.02, "{v}");
     assert!(v["counts"]["plugs"].as_u64().unwrap_or(0) >= 15, "{v}");
+}
+
+/// Issue 14, bad input: a row id with a quote and unicode gives a draft manifest the
+/// manifest parser of `orchard inspect` reads back with the same id, emitter type
+/// and camera as the orchard declares.
+#[test]
+fn draft_manifest_keeps_quoted_unicode_row_ids() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(
+        dir.path().join("rows.geojson"),
+        r#"{"type": "FeatureCollection", "features": [
+          {"type": "Feature", "properties": {"id": "A\"1 é"},
+           "geometry": {"type": "LineString", "coordinates": [[-85.2590, 42.8735], [-85.2578, 42.8735]]}}]}"#,
+    )
+    .expect("write");
+    let orchard = dir.path().join("ORCHARD.toml");
+    std::fs::write(
+        &orchard,
+        "[home]\nlat = 42.873\nlon = -85.258\n[camera]\nmodel = \"flir-vue-pro-r-640\"\n\
+         palette = \"black-hot\"\n[[block]]\nid = \"w\"\nrows_geojson = \"rows.geojson\"\n\
+         emitter = \"spinner\"\n",
+    )
+    .expect("write");
+    let out = dir.path().join("p");
+    run_ok(&[
+        "route",
+        "plan",
+        orchard.to_str().unwrap_or(""),
+        "--out",
+        out.to_str().unwrap_or(""),
+    ]);
+    let path = out.join("sortie-1.manifest.toml");
+    let m = orchard_formats::Manifest::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(m.rows[0].id, "A\"1 é");
+    assert_eq!(m.rows[0].emitter, orchard_formats::EmitterKind::Spinner);
+    assert_eq!(m.camera.model.as_deref(), Some("flir-vue-pro-r-640"));
+    assert_eq!(m.camera.palette, orchard_formats::Palette::BlackHot);
+    // The KML names the waypoints after the row, escaped: it still parses.
+    let kml = read(&out.join("sortie-1.kml"));
+    let root = orchard_route::xml::parse(&kml, "sortie-1.kml").expect("well-formed KML");
+    assert!(
+        root.descendants()
+            .iter()
+            .any(|e| e.name == "name" && e.text.contains("A\"1 é"))
+    );
+}
+
+/// A closed stdout (`orchard route plan ... | head -1`) ends the command quietly:
+/// no panic, no error message; success, or the default SIGPIPE action.
+#[test]
+fn closed_stdout_is_not_a_panic() {
+    use std::process::Stdio;
+    let dir = tempfile::tempdir().expect("tempdir");
+    for (i, extra) in [&[][..], &["--json"][..]].iter().enumerate() {
+        let out = dir.path().join(format!("p{i}"));
+        let mut args = vec![
+            "route".to_string(),
+            "plan".into(),
+            sample_orchard().display().to_string(),
+            "--out".into(),
+            out.display().to_string(),
+        ];
+        args.extend(extra.iter().map(|s| s.to_string()));
+        let mut child = crate::util::orchard()
+            .args(&args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn");
+        // Close the reading end before the command prints anything.
+        drop(child.stdout.take());
+        let o = child.wait_with_output().expect("wait");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!err.contains("panicked") && !err.contains("error"), "{err}");
+        #[cfg(unix)]
+        {
+            use std::os::unix::process::ExitStatusExt;
+            assert!(
+                o.status.success() || o.status.signal() == Some(13),
+                "{:?}",
+                o.status
+            );
+        }
+        // The plan itself is complete.
+        assert!(out.join("summary.json").is_file() && out.join("sortie-1.kmz").is_file());
+    }
 }

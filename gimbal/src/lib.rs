@@ -35,7 +35,3 @@ pub mod plot;
 pub mod sim;
 pub mod track;
 pub mod tune;
-
-// Route planning and in-line flow alarms.
-pub mod inline;
-pub mod route;

@@ -1,14 +1,32 @@
 //! `orchard route plan` and `orchard inline simulate|detect|eval`.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Subcommand;
-use orchard_gimbal::inline::{self, csvio};
-use orchard_gimbal::route::{self, Orchard, OrchardConfig, PlanMode, SectionRef, export, map};
+use orchard_route::inline::{self, csvio};
+use orchard_route::{
+    self as route, Orchard, OrchardConfig, PlanMode, SectionRef, export, map, wpml,
+};
 
-use super::util::{print_json, progress_bar, write_atomic};
+use super::util::{progress_bar, write_atomic};
+
+/// Writes `text` to stdout. A closed stdout (`orchard route plan ... | head -1`) is
+/// not an error: the reader has what it wanted, so the rest is dropped quietly.
+fn emit(text: &str) -> anyhow::Result<()> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => r.context("writing to stdout"),
+    }
+}
+
+/// One JSON object on stdout (the `--json` contract), through [`emit`].
+fn emit_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
+    emit(&(serde_json::to_string_pretty(value).context("serialising JSON output")? + "\n"))
+}
 
 /// Arguments of `orchard route`.
 #[derive(clap::Args)]
@@ -21,8 +39,9 @@ pub struct RouteArgs {
 enum RouteCommand {
     /// Plan the sorties for ORCHARD.toml: full coverage, or only the sections
     /// flagged in an alarms file. Writes sortie-N.{plan,waypoints,litchi.csv,kml},
-    /// a draft thermal manifest sortie-N.manifest.toml, route.geojson,
-    /// summary.json, map.svg and map.png into DIR.
+    /// sortie-N.kmz (DJI WPML for DJI Pilot 2), a draft thermal manifest
+    /// sortie-N.manifest.toml, route.geojson, summary.json, map.svg and map.png
+    /// into DIR.
     Plan {
         /// The orchard description (FORMATS.md section 6).
         orchard: PathBuf,
@@ -147,7 +166,15 @@ fn remove_stale(out: &Path, sorties: usize) -> anyhow::Result<()> {
         let Some((num, ext)) = rest.split_once('.') else {
             continue;
         };
-        let known = ["plan", "waypoints", "litchi.csv", "kml", "manifest.toml"].contains(&ext);
+        let known = [
+            "plan",
+            "waypoints",
+            "litchi.csv",
+            "kml",
+            "kmz",
+            "manifest.toml",
+        ]
+        .contains(&ext);
         if known && num.parse::<usize>().is_ok_and(|n| n > sorties) {
             std::fs::remove_file(e.path())
                 .with_context(|| format!("removing stale {}", e.path().display()))?;
@@ -194,10 +221,11 @@ pub fn run_route(args: RouteArgs) -> anyhow::Result<ExitCode> {
             &with("litchi.csv"),
             export::litchi_csv(&plan, s)?.as_bytes(),
         )?;
-        write_atomic(&with("kml"), export::kml(&plan, s).as_bytes())?;
+        write_atomic(&with("kml"), export::kml(&plan, s)?.as_bytes())?;
+        write_atomic(&with("kmz"), &wpml::kmz(&plan, s, &o.config.dji)?)?;
         write_atomic(
             &with("manifest.toml"),
-            export::thermal_manifest(&plan, &o, s).as_bytes(),
+            export::thermal_manifest(&plan, &o, s)?.as_bytes(),
         )?;
         pb.inc(1);
     }
@@ -216,13 +244,16 @@ pub fn run_route(args: RouteArgs) -> anyhow::Result<ExitCode> {
         eprintln!("warning: {w}");
     }
     if json {
-        print_json(&summary)?;
+        emit_json(&summary)?;
     } else {
+        use std::fmt::Write as _;
         let mode = match plan.mode {
             PlanMode::Coverage => "coverage",
             PlanMode::Targeted => "targeted",
         };
-        println!(
+        let mut text = String::new();
+        let _ = writeln!(
+            text,
             "{mode} plan: {} sorties, battery {:.0} s (reserve {:.0} s), wind {} m/s -> {}",
             plan.sorties.len(),
             plan.flight.battery_s,
@@ -231,7 +262,8 @@ pub fn run_route(args: RouteArgs) -> anyhow::Result<ExitCode> {
             out.display()
         );
         for s in &plan.sorties {
-            println!(
+            let _ = writeln!(
+                text,
                 "  sortie {}: rows {} | {:.0} ft, {:.0} s, margin {:.0} s",
                 s.index,
                 s.rows().join(","),
@@ -242,7 +274,8 @@ pub fn run_route(args: RouteArgs) -> anyhow::Result<ExitCode> {
             if plan.mode == PlanMode::Targeted {
                 for l in &s.legs {
                     for &k in &l.sections {
-                        println!(
+                        let _ = writeln!(
+                            text,
                             "    section {} (emitters {})",
                             route::section_id(&l.row, k),
                             route::section_emitters(&l.row, k).join(" ")
@@ -251,6 +284,7 @@ pub fn run_route(args: RouteArgs) -> anyhow::Result<ExitCode> {
                 }
             }
         }
+        emit(&text)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -316,13 +350,13 @@ pub fn run_inline(args: InlineArgs) -> anyhow::Result<ExitCode> {
                 .iter()
                 .filter(|t| t.fault != inline::Fault::None)
                 .count();
-            println!(
-                "{} sections ({faulty} faulty), {} + {} samples -> {}",
+            emit(&format!(
+                "{} sections ({faulty} faulty), {} + {} samples -> {}\n",
                 sim.truth.len(),
                 sim.healthy.len(),
                 sim.flow.len(),
                 out.display()
-            );
+            ))?;
         }
         InlineCommand::Detect {
             flow,
@@ -349,17 +383,17 @@ pub fn run_inline(args: InlineArgs) -> anyhow::Result<ExitCode> {
                 "alarms": out.display().to_string(),
             });
             if json {
-                print_json(&counts)?;
+                emit_json(&counts)?;
             } else {
-                println!(
-                    "{} sections: {} ok, {} low_flow, {} high_flow, {} no_signal -> {}",
+                emit(&format!(
+                    "{} sections: {} ok, {} low_flow, {} high_flow, {} no_signal -> {}\n",
                     alarms.len(),
                     counts["ok"],
                     counts["low_flow"],
                     counts["high_flow"],
                     counts["no_signal"],
                     out.display()
-                );
+                ))?;
             }
         }
         InlineCommand::Eval {
@@ -377,10 +411,10 @@ pub fn run_inline(args: InlineArgs) -> anyhow::Result<ExitCode> {
                 "false_alarm_rate": s.false_alarm_rate(),
             });
             if json {
-                print_json(&v)?;
+                emit_json(&v)?;
             } else {
-                println!(
-                    "plug recall {:.3} ({}/{}), gusher recall {:.3} ({}/{}), false alarms {:.4} ({}/{}), dead {}/{}",
+                emit(&format!(
+                    "plug recall {:.3} ({}/{}), gusher recall {:.3} ({}/{}), false alarms {:.4} ({}/{}), dead {}/{}\n",
                     s.plug_recall(),
                     s.plugs_found,
                     s.plugs,
@@ -392,7 +426,7 @@ pub fn run_inline(args: InlineArgs) -> anyhow::Result<ExitCode> {
                     s.healthy,
                     s.dead_found,
                     s.dead
-                );
+                ))?;
             }
         }
     }

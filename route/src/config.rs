@@ -3,6 +3,7 @@
 //! Unknown fields are an error naming the field (`deny_unknown_fields`), so a typo
 //! such as `row_spacng_ft` is never silently ignored.
 
+use orchard_formats::{EmitterKind, Palette};
 use serde::Deserialize;
 
 use crate::Error;
@@ -32,6 +33,9 @@ pub struct OrchardConfig {
     /// Thermal camera; by default the FLIR Vue Pro R (45 x 35 deg).
     #[serde(default)]
     pub camera: CameraConfig,
+    /// Aircraft and payload named in the DJI WPML KMZ; by default a DJI M30T.
+    #[serde(default)]
+    pub dji: DjiConfig,
 }
 
 /// Which side of the A->B line the further rows lie on.
@@ -77,6 +81,15 @@ pub struct BlockConfig {
     /// Trees per section between the wooden poles (7-10 in the study). By default, 9.
     #[serde(default = "default_trees_per_section")]
     pub trees_per_section: u32,
+    /// Emitter type of the block's rows, written into the draft flight manifest:
+    /// `"hadar-7110"` or `"spinner"` (FORMATS.md section 1). By default, `"hadar-7110"`
+    /// (the study's solid-set system).
+    #[serde(default = "default_emitter")]
+    pub emitter: EmitterKind,
+}
+
+fn default_emitter() -> EmitterKind {
+    EmitterKind::Hadar7110
 }
 
 fn default_prefix() -> String {
@@ -147,10 +160,18 @@ impl Default for FlightConfig {
     }
 }
 
-/// `[camera]`: the thermal camera's field of view and frame rate.
+/// `[camera]`: the thermal camera's optics and frame rate (what the planner needs for
+/// the footprint and the draft manifest). Not the gimbal simulation's camera
+/// (`orchard_gimbal::config::CameraConfig`, a rigid body): see the crate docs.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraConfig {
+    /// Camera model written into the draft manifest's `[camera] model`
+    /// (informative). By default, `"flir-vue-pro-r-336"`.
+    pub model: String,
+    /// Palette the camera records with, written into the draft manifest:
+    /// `"white-hot"` or `"black-hot"`. By default, `"white-hot"`.
+    pub palette: Palette,
     /// Horizontal field of view (deg). By default, 45.
     pub hfov_deg: f64,
     /// Vertical field of view (deg). By default, 35.
@@ -164,10 +185,41 @@ pub struct CameraConfig {
 impl Default for CameraConfig {
     fn default() -> Self {
         Self {
+            model: "flir-vue-pro-r-336".to_string(),
+            palette: Palette::WhiteHot,
             hfov_deg: 45.0,
             vfov_deg: 35.0,
             fps: 30.0,
             overlap: 0.8,
+        }
+    }
+}
+
+/// `[dji]`: the aircraft and payload declared in the DJI WPML `missionConfig`
+/// (`droneInfo`, `payloadInfo`; enumeration values of DJI's WPML common elements).
+/// By default a DJI M30T (drone 67, sub-type 1; payload 53) on the main gimbal.
+/// An M3T is drone 77, sub-type 1, payload 67; an M300 RTK with H20T is drone 60,
+/// sub-type 0, payload 43.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DjiConfig {
+    /// `wpml:droneEnumValue`. By default, 67 (M30/M30T).
+    pub drone_enum: u32,
+    /// `wpml:droneSubEnumValue`. By default, 1 (M30T).
+    pub drone_sub_enum: u32,
+    /// `wpml:payloadEnumValue`. By default, 53 (M30T camera).
+    pub payload_enum: u32,
+    /// `wpml:payloadPositionIndex`: 0 = main gimbal (front left on an M300). By default, 0.
+    pub payload_position: u32,
+}
+
+impl Default for DjiConfig {
+    fn default() -> Self {
+        Self {
+            drone_enum: 67,
+            drone_sub_enum: 1,
+            payload_enum: 53,
+            payload_position: 0,
         }
     }
 }
@@ -302,6 +354,12 @@ impl OrchardConfig {
         if !(0.0..1.0).contains(&self.camera.overlap) {
             return bad("camera.overlap", "must be in [0, 1)");
         }
+        if self.camera.model.trim().is_empty() {
+            return bad("camera.model", "must not be empty");
+        }
+        if self.dji.payload_position > 2 {
+            return bad("dji.payload_position", "must be 0, 1 or 2");
+        }
         if f.canopy_ft >= f.altitude_ft {
             return bad("flight.canopy_ft", "must be below altitude_ft");
         }
@@ -332,7 +390,7 @@ fn line_of(text: &str, byte: usize) -> usize {
 mod tests {
     use super::*;
 
-    const EXAMPLE: &str = include_str!("../../data/ORCHARD.toml");
+    const EXAMPLE: &str = include_str!("../data/ORCHARD.toml");
 
     #[test]
     fn formats_example_parses() -> Result<(), Error> {
@@ -357,6 +415,35 @@ mod tests {
             .map(|e| e.to_string())
             .unwrap_or_default();
         assert!(err.contains("max_wind"), "{err}");
+    }
+
+    #[test]
+    fn camera_emitter_and_dji_defaults_and_choices() -> Result<(), Error> {
+        let cfg = OrchardConfig::from_toml(EXAMPLE, "ORCHARD.toml")?;
+        assert_eq!(cfg.camera.model, "flir-vue-pro-r-336");
+        assert_eq!(cfg.camera.palette, Palette::WhiteHot);
+        assert_eq!(cfg.blocks[0].emitter, EmitterKind::Hadar7110);
+        assert_eq!(cfg.dji, DjiConfig::default());
+        let text = EXAMPLE.replace(
+            "trees_per_section = 9",
+            "trees_per_section = 9\nemitter = \"spinner\"",
+        ) + "\n[camera]\nmodel = \"dji-m30t\"\npalette = \"black-hot\"\n[dji]\ndrone_enum = 77\n";
+        let cfg = OrchardConfig::from_toml(&text, "ORCHARD.toml")?;
+        assert_eq!(cfg.blocks[0].emitter, EmitterKind::Spinner);
+        assert_eq!(cfg.camera.palette, Palette::BlackHot);
+        assert_eq!((cfg.dji.drone_enum, cfg.dji.payload_enum), (77, 53));
+        for bad in ["emitter = \"sprinkler\"", "emitter = 3"] {
+            let text = EXAMPLE.replace(
+                "trees_per_section = 9",
+                &format!("trees_per_section = 9\n{bad}"),
+            );
+            let err = OrchardConfig::from_toml(&text, "ORCHARD.toml")
+                .err()
+                .map(|e| e.to_string())
+                .unwrap_or_default();
+            assert!(err.contains("line"), "{bad}: {err}");
+        }
+        Ok(())
     }
 
     #[test]

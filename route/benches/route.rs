@@ -1,18 +1,18 @@
 //! Route planner and in-line detector speed (targets of issue 8: 100 rows < 10 ms,
 //! 1000 rows < 200 ms, 200 flagged sections < 1 s).
 //!
-//! `cargo bench -p orchard-gimbal --bench route`
+//! `cargo bench -p orchard-route --bench route`
 
 use std::hint::black_box;
 use std::path::Path;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use orchard_gimbal::inline::{
+use orchard_route::inline::{
     DetectConfig, FaultConfig, Installation, SprayConfig, detect, simulate,
 };
-use orchard_gimbal::route::{
-    Orchard, OrchardConfig, SectionRef, export, plan_coverage, plan_targeted,
+use orchard_route::{
+    Orchard, OrchardConfig, SectionRef, export, plan_coverage, plan_targeted, wpml,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -65,14 +65,15 @@ fn bench(c: &mut Criterion) {
     }
     let o = orchard(100);
     let p = plan_coverage(&o, 2.0).expect("plan");
-    g.bench_function("coverage_export_all_formats/100_rows", |b| {
+    g.bench_function("coverage_export_all_formats_with_kmz/100_rows", |b| {
         b.iter(|| {
             let mut bytes = 0;
             for s in &p.sorties {
                 bytes += export::qgc_plan(&p, s).len()
                     + export::qgc_wpl(&p, s).len()
                     + export::litchi_csv(&p, s).map_or(0, |x| x.len())
-                    + export::kml(&p, s).len();
+                    + export::kml(&p, s).map_or(0, |x| x.len())
+                    + wpml::kmz(&p, s, &o.config.dji).map_or(0, |x| x.len());
             }
             bytes + export::geojson(&p, &o).len()
         })

@@ -7,7 +7,7 @@
 //!
 //! Sections are numbered as in the route planner: section `k` of row `A` is
 //! `A-k` and watches manifolds `A(3k-2)..A(3k)` of the thermal pipeline
-//! ([`crate::route::section_emitters`]), so `alarms.csv` feeds
+//! ([`crate::section_emitters`]), so `alarms.csv` feeds
 //! `orchard route plan --alarms` and the thermal report names the emitter.
 
 pub mod csvio;

@@ -11,72 +11,12 @@
 use std::path::Path;
 
 use crate::Error;
-use crate::route::config::{BlockConfig, LatLon, OrchardConfig, RowSide};
+use crate::config::{BlockConfig, LatLon, OrchardConfig, RowSide};
+pub use crate::geo::{LocalFrame, M_PER_FT, Xy};
+use crate::geo::{RowLine, destination};
 
-/// Metres per foot (exact, international foot).
-pub const M_PER_FT: f64 = 0.3048;
-/// Mean Earth radius (m), IUGG.
-const EARTH_RADIUS_M: f64 = 6_371_008.8;
 /// Manifolds watched by one in-line sensor (thesis 5.2.4).
 pub const MANIFOLDS_PER_SECTION: u32 = 3;
-
-/// A point of the local plane: feet east and north of home.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Xy {
-    /// Feet east of home.
-    pub x: f64,
-    /// Feet north of home.
-    pub y: f64,
-}
-
-impl Xy {
-    /// Distance to `o` (ft).
-    pub fn dist(self, o: Xy) -> f64 {
-        (self.x - o.x).hypot(self.y - o.y)
-    }
-    /// `self + t (o - self)`.
-    pub fn lerp(self, o: Xy, t: f64) -> Xy {
-        Xy {
-            x: self.x + t * (o.x - self.x),
-            y: self.y + t * (o.y - self.y),
-        }
-    }
-}
-
-/// Local tangent plane at home (equirectangular; error below 1e-6 relative over a
-/// few km, far below GPS accuracy).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LocalFrame {
-    origin: LatLon,
-    ft_per_deg_lat: f64,
-    ft_per_deg_lon: f64,
-}
-
-impl LocalFrame {
-    /// The frame centred on `origin`.
-    pub fn new(origin: LatLon) -> Self {
-        let ft_per_deg_lat = EARTH_RADIUS_M.to_radians() / M_PER_FT;
-        Self {
-            origin,
-            ft_per_deg_lat,
-            ft_per_deg_lon: ft_per_deg_lat * origin.lat.to_radians().cos(),
-        }
-    }
-    /// Lat/lon to local feet.
-    pub fn to_xy(&self, p: LatLon) -> Xy {
-        Xy {
-            x: (p.lon - self.origin.lon) * self.ft_per_deg_lon,
-            y: (p.lat - self.origin.lat) * self.ft_per_deg_lat,
-        }
-    }
-    /// Local feet to lat/lon.
-    pub fn to_latlon(&self, p: Xy) -> LatLon {
-        LatLon {
-            lat: self.origin.lat + p.y / self.ft_per_deg_lat,
-            lon: self.origin.lon + p.x / self.ft_per_deg_lon,
-        }
-    }
-}
 
 /// One orchard row.
 #[derive(Debug, Clone, PartialEq)]
@@ -85,31 +25,44 @@ pub struct Row {
     pub id: String,
     /// Id of the block the row belongs to.
     pub block: String,
-    /// Start end (row position 0 ft).
+    /// The row on the WGS-84 ellipsoid (start end = row position 0 ft).
+    pub line: RowLine,
+    /// Start end in the local plane.
     pub start: Xy,
-    /// Far end.
+    /// Far end in the local plane.
     pub end: Xy,
     /// Section length (ft).
     pub section_length_ft: f64,
     /// Number of sections.
     pub sections: u32,
+    /// Emitter type of the row (its block's `emitter`).
+    pub emitter: orchard_formats::EmitterKind,
 }
 
 impl Row {
-    /// Row length (ft).
+    /// Row length: the geodesic between its ends (ft).
     pub fn length_ft(&self) -> f64 {
-        self.start.dist(self.end)
+        self.line.length_ft()
     }
-    /// The two ends of section `k` (1-based), from the start end outwards.
-    /// `None` when `k` is not a section of this row.
-    pub fn section_span(&self, k: u32) -> Option<(Xy, Xy)> {
+    /// Row positions (ft from the start end) of the two ends of section `k`
+    /// (1-based). `None` when `k` is not a section of this row.
+    pub fn section_range_ft(&self, k: u32) -> Option<(f64, f64)> {
         if k == 0 || k > self.sections {
             return None;
         }
         let len = self.length_ft();
-        let a = (f64::from(k - 1) * self.section_length_ft / len).min(1.0);
-        let b = (f64::from(k) * self.section_length_ft / len).min(1.0);
-        Some((self.start.lerp(self.end, a), self.start.lerp(self.end, b)))
+        let a = (f64::from(k - 1) * self.section_length_ft).min(len);
+        let b = (f64::from(k) * self.section_length_ft).min(len);
+        Some((a, b))
+    }
+    /// The two ends of section `k` (1-based) in the local plane, from the start end
+    /// outwards. `None` when `k` is not a section of this row.
+    pub fn section_span(&self, k: u32, frame: &LocalFrame) -> Option<(Xy, Xy)> {
+        let (a, b) = self.section_range_ft(k)?;
+        Some((
+            frame.to_xy(self.line.point_at(a, 0.0)),
+            frame.to_xy(self.line.point_at(b, 0.0)),
+        ))
     }
 }
 
@@ -181,16 +134,22 @@ impl Orchard {
         let frame = LocalFrame::new(config.home);
         let mut rows = Vec::new();
         for b in &config.blocks {
-            let lines = block_lines(b, &frame, base_dir)?;
+            let lines = block_lines(b, base_dir)?;
             let section_length_ft = b.tree_spacing_ft * f64::from(b.trees_per_section);
-            for (id, (start, end)) in lines {
-                let len = start.dist(end);
-                if len.is_nan() || len <= 1.0 {
+            for (id, (a, z)) in lines {
+                let line = RowLine::new(a, z)
+                    .ok()
+                    .filter(|l| l.length_ft() > MIN_ROW_FT);
+                let Some(line) = line else {
                     return Err(Error::InvalidConfig {
                         field: format!("block {}: row {id}", b.id),
-                        reason: format!("row is {len:.2} ft long; its two ends must differ"),
+                        reason: format!(
+                            "row is {:.2} ft long; its two ends must differ",
+                            crate::geo::distance_ft(a, z)
+                        ),
                     });
-                }
+                };
+                let len = line.length_ft();
                 if rows.iter().any(|r: &Row| r.id == id) {
                     return Err(Error::InvalidConfig {
                         field: format!("block {}: row_prefix", b.id),
@@ -201,10 +160,12 @@ impl Orchard {
                 rows.push(Row {
                     id,
                     block: b.id.clone(),
-                    start,
-                    end,
+                    start: frame.to_xy(line.start()),
+                    end: frame.to_xy(line.end()),
+                    line,
                     section_length_ft,
                     sections,
+                    emitter: b.emitter,
                 });
             }
         }
@@ -221,14 +182,17 @@ impl Orchard {
     }
 }
 
-/// A row id and its two ends.
-type RowLine = (String, (Xy, Xy));
+/// Shortest row (ft): a row must have a direction.
+const MIN_ROW_FT: f64 = 1.0;
 
-fn block_lines(
-    b: &BlockConfig,
-    frame: &LocalFrame,
-    base_dir: &Path,
-) -> Result<Vec<RowLine>, Error> {
+/// A row id and its two ends.
+type RowEnds = (String, (LatLon, LatLon));
+
+/// The rows of a block on the ellipsoid. AB-line rows: row `i` (0-based) starts
+/// `i x row_spacing_ft` from `row_start` along the geodesic perpendicular to the
+/// first row there, and ends likewise from `row_end` (perpendicular to the first
+/// row at its far end), so the rows stay `row_spacing_ft` apart at both ends.
+fn block_lines(b: &BlockConfig, base_dir: &Path) -> Result<Vec<RowEnds>, Error> {
     if let Some(path) = &b.rows_geojson {
         let full = base_dir.join(path);
         let text = std::fs::read_to_string(&full)?;
@@ -237,7 +201,7 @@ fn block_lines(
         return Ok(lines
             .into_iter()
             .zip(ids)
-            .map(|((id, a, z), auto)| (id.unwrap_or(auto), (frame.to_xy(a), frame.to_xy(z))))
+            .map(|((id, a, z), auto)| (id.unwrap_or(auto), (a, z)))
             .collect());
     }
     let (Some(s), Some(e), Some(spacing), Some(n)) =
@@ -248,32 +212,28 @@ fn block_lines(
             reason: "needs row_start, row_end, row_spacing_ft and rows".into(),
         });
     };
-    let a = frame.to_xy(s);
-    let z = frame.to_xy(e);
-    let len = a.dist(z);
-    if len.is_nan() || len <= 1.0 {
+    let Some(first) = RowLine::new(s, e)
+        .ok()
+        .filter(|l| l.length_ft() > MIN_ROW_FT)
+    else {
         return Err(Error::InvalidConfig {
             field: format!("block {}: row_end", b.id),
             reason: "row_start and row_end are the same point".into(),
         });
-    }
-    let (ux, uy) = ((z.x - a.x) / len, (z.y - a.y) / len);
-    // Right of the direction of travel in an east-north frame is (uy, -ux).
-    let sign = match b.row_side {
-        RowSide::Right => 1.0,
-        RowSide::Left => -1.0,
     };
-    let (px, py) = (sign * uy, -sign * ux);
+    // Right of the direction of travel is the azimuth + 90 deg.
+    let side_deg = match b.row_side {
+        RowSide::Right => 90.0,
+        RowSide::Left => -90.0,
+    };
+    let az_start = first.azimuth_deg() + side_deg;
+    let az_end = first.heading_deg_at(first.length_ft()) + side_deg;
     Ok(row_ids(&b.row_prefix, n)
         .into_iter()
         .enumerate()
         .map(|(i, id)| {
             let o = i as f64 * spacing;
-            let d = |p: Xy| Xy {
-                x: p.x + o * px,
-                y: p.y + o * py,
-            };
-            (id, (d(a), d(z)))
+            (id, (destination(s, az_start, o), destination(e, az_end, o)))
         })
         .collect())
 }
@@ -362,17 +322,20 @@ mod tests {
         let q = f.to_latlon(f.to_xy(p));
         assert_relative_eq!(q.lat, p.lat, epsilon = 1e-12);
         assert_relative_eq!(q.lon, p.lon, epsilon = 1e-12);
-        // One arc minute of latitude is one nautical mile (1852 m) to within 0.2 %.
+        // One arc minute of latitude north of home on WGS-84: 6074.498281701749 ft
+        // (Python geographiclib 2.1, Geodesic.WGS84.Inverse(42.873, -85.258,
+        // 42.873 + 1/60, -85.258)); a sphere of mean radius gives 6078.9 ft.
         let d = f.to_xy(LatLon {
             lat: 42.873 + 1.0 / 60.0,
             lon: -85.258,
         });
-        assert_relative_eq!(d.y * M_PER_FT, 1852.0, max_relative = 2e-3);
+        assert_relative_eq!(d.y, 6_074.498_281_701_749, epsilon = 1e-6);
+        assert!(d.x.abs() < 1e-9);
     }
 
     #[test]
     fn ab_line_rows_are_parallel_and_spaced() -> Result<(), Error> {
-        let cfg = OrchardConfig::from_toml(include_str!("../../data/ORCHARD.toml"), "x")?;
+        let cfg = OrchardConfig::from_toml(include_str!("../data/ORCHARD.toml"), "x")?;
         let o = Orchard::new(cfg, Path::new("."))?;
         assert_eq!(o.rows.len(), 8);
         assert_eq!(o.rows[7].id, "H");
@@ -383,10 +346,26 @@ mod tests {
         // Row A runs east; "right" is south, so row B is south of row A.
         assert!(o.rows[1].start.y < o.rows[0].start.y);
         let r = &o.rows[0];
+        // WGS-84 geodesic length of the FORMATS.md example row (see geo::tests).
+        assert_relative_eq!(r.length_ft(), 321.685_216_520_049_95, epsilon = 1e-6);
+        // Every row's ends are 12 ft from the first row's, on the ellipsoid too.
+        let h = &o.rows[7];
+        assert_relative_eq!(
+            crate::geo::distance_ft(r.line.start(), h.line.start()),
+            84.0,
+            epsilon = 1e-6
+        );
+        assert_relative_eq!(
+            r.line.cross_row_ft(h.line.end().lat, h.line.end().lon),
+            84.0,
+            epsilon = 1e-4
+        );
         assert_eq!(r.sections, (r.length_ft() / 27.0).ceil() as u32);
-        let (a, b) = r.section_span(1).ok_or(Error::Plot("span".into()))?;
+        let (a, b) = r
+            .section_span(1, &o.frame)
+            .ok_or(Error::Plot("span".into()))?;
         assert_relative_eq!(a.dist(b), 27.0, epsilon = 1e-6);
-        assert!(r.section_span(r.sections + 1).is_none());
+        assert!(r.section_span(r.sections + 1, &o.frame).is_none());
         Ok(())
     }
 
@@ -416,11 +395,15 @@ row_prefix = "W"
         let a = o.frame.to_latlon(o.rows[0].start);
         assert_relative_eq!(a.lon, -85.2590, epsilon = 1e-9);
         assert_relative_eq!(a.lat, 42.8735, epsilon = 1e-9);
+        // Geodesic lengths (Python geographiclib 2.1, Geodesic.WGS84.Inverse): the
+        // rows at 42.8735 and 42.8734 N differ by 1.6e-6 (the parallel shrinks
+        // northwards), which a local plane with one scale would hide.
         assert_relative_eq!(
             o.rows[0].length_ft(),
-            o.rows[1].length_ft(),
-            max_relative = 1e-6
+            321.685_216_520_049_95,
+            epsilon = 1e-6
         );
+        assert_relative_eq!(o.rows[1].length_ft(), 321.685_735_884_328_3, epsilon = 1e-6);
         let both = text.replace("row_prefix", "rows = 3\nrow_prefix");
         assert!(OrchardConfig::from_toml(&both, "t").is_err());
         Ok(())

@@ -29,7 +29,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::Error;
-use crate::route::model::{MANIFOLDS_PER_SECTION, section_emitters};
+use crate::model::{MANIFOLDS_PER_SECTION, section_emitters};
 
 /// Emitters per manifold (Hadar 7110 triangle).
 pub const EMITTERS_PER_MANIFOLD: u32 = 3;

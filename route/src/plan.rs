@@ -26,8 +26,9 @@
 //!   (route-first, cluster-second; the split is exact for the tour's order).
 
 use crate::Error;
-use crate::route::config::{LatLon, OrchardConfig};
-use crate::route::model::{LocalFrame, M_PER_FT, Orchard, Xy, section_id};
+use crate::config::{LatLon, OrchardConfig};
+use crate::geo::RowLine;
+use crate::model::{LocalFrame, M_PER_FT, Orchard, Row, Xy, section_id};
 
 /// Largest number of legs ordered exactly (Held-Karp); above it the heuristic runs.
 pub const EXACT_MAX_LEGS: usize = 15;
@@ -139,20 +140,28 @@ impl FlightModel {
         self.inspect_speed_ft_s / FT_S_PER_M_S
     }
 
-    /// Entry and exit of the flight line over `a -> b` (reversed: `b -> a`), shifted
-    /// `offset_ft` to the right of travel.
-    pub fn ends(&self, a: Xy, b: Xy, reversed: bool) -> (Xy, Xy) {
-        let (p, q) = if reversed { (b, a) } else { (a, b) };
-        if self.offset_ft == 0.0 {
-            return (p, q);
-        }
-        let len = p.dist(q).max(f64::MIN_POSITIVE);
-        let (rx, ry) = ((q.y - p.y) / len, -(q.x - p.x) / len);
-        let s = |v: Xy| Xy {
-            x: v.x + self.offset_ft * rx,
-            y: v.y + self.offset_ft * ry,
+    /// Entry and exit (local plane) of the flight line over row positions
+    /// `from_ft -> to_ft` of `line` (reversed: `to_ft -> from_ft`), shifted
+    /// `offset_ft` to the right of travel along the geodesic perpendicular to the row
+    /// ([`RowLine::point_at`]).
+    pub fn ends(
+        &self,
+        frame: &LocalFrame,
+        line: &RowLine,
+        from_ft: f64,
+        to_ft: f64,
+        reversed: bool,
+    ) -> (Xy, Xy) {
+        // Right of travel is right of the row going forward, left of it in reverse.
+        let (p, q, off) = if reversed {
+            (to_ft, from_ft, -self.offset_ft)
+        } else {
+            (from_ft, to_ft, self.offset_ft)
         };
-        (s(p), s(q))
+        (
+            frame.to_xy(line.point_at(p, off)),
+            frame.to_xy(line.point_at(q, off)),
+        )
     }
 
     /// Time and horizontal distance of a sortie flying `legs` (entry, exit) in order.
@@ -322,8 +331,35 @@ fn coverage(cfg: &OrchardConfig, fm: &FlightModel) -> Coverage {
 struct Seg {
     row: String,
     sections: Vec<u32>,
+    /// The leg's ends on the row (start-end side first).
     a: Xy,
     b: Xy,
+    /// Flight-line entry and exit flown forward (`[0]`) and reversed (`[1]`).
+    ends: [(Xy, Xy); 2],
+}
+
+impl Seg {
+    /// Row positions `from_ft..to_ft` of `row` as a leg of the flight model `fm`.
+    fn new(
+        fm: &FlightModel,
+        frame: &LocalFrame,
+        row: &Row,
+        sections: Vec<u32>,
+        from_ft: f64,
+        to_ft: f64,
+    ) -> Self {
+        let on_row = |s: f64| frame.to_xy(row.line.point_at(s, 0.0));
+        Self {
+            row: row.id.clone(),
+            sections,
+            a: on_row(from_ft),
+            b: on_row(to_ft),
+            ends: [
+                fm.ends(frame, &row.line, from_ft, to_ft, false),
+                fm.ends(frame, &row.line, from_ft, to_ft, true),
+            ],
+        }
+    }
 }
 
 /// Viterbi over leg directions for a fixed leg order; incremental.
@@ -348,7 +384,7 @@ impl Chain {
         let mut exit = [Xy::default(); 2];
         let mut back = [0; 2];
         for (o, rev) in [false, true].into_iter().enumerate() {
-            let (e, x) = fm.ends(s.a, s.b, rev);
+            let (e, x) = s.ends[usize::from(rev)];
             let fixed = fm.turn_time_s + e.dist(x) / fm.inspect_speed_ft_s;
             let (bp, bc) = if self.n == 0 {
                 (0, Xy::default().dist(e) / fm.transit_speed_ft_s)
@@ -393,7 +429,7 @@ fn orient(fm: &FlightModel, segs: &[&Seg]) -> Vec<Leg> {
     segs.iter()
         .zip(dirs)
         .map(|(s, o)| {
-            let (entry, exit) = fm.ends(s.a, s.b, o == 1);
+            let (entry, exit) = s.ends[o];
             Leg {
                 row: s.row.clone(),
                 sections: s.sections.clone(),
@@ -547,11 +583,9 @@ pub fn plan_coverage(orchard: &Orchard, wind_mps: f64) -> Result<Plan, Error> {
     let segs: Vec<Seg> = orchard
         .rows
         .iter()
-        .map(|r| Seg {
-            row: r.id.clone(),
-            sections: (1..=r.sections).collect(),
-            a: r.start,
-            b: r.end,
+        .map(|r| {
+            let sections = (1..=r.sections).collect();
+            Seg::new(&fm, &orchard.frame, r, sections, 0.0, r.length_ft())
         })
         .collect();
     let runs = split(&fm, &segs, true)?;
@@ -575,7 +609,7 @@ pub fn plan_targeted(
     wind_mps: f64,
 ) -> Result<Plan, Error> {
     let (fm, warnings) = FlightModel::new(&orchard.config, wind_mps)?;
-    let segs = merge_sections(orchard, flagged)?;
+    let segs = merge_sections(orchard, &fm, flagged)?;
     if segs.is_empty() {
         return Ok(finish(
             orchard,
@@ -587,7 +621,7 @@ pub fn plan_targeted(
         ));
     }
     let (order, method) = if segs.len() <= EXACT_MAX_LEGS {
-        (held_karp(&fm, &segs).0, Method::HeldKarp)
+        (held_karp(&segs).0, Method::HeldKarp)
     } else {
         (heuristic_tour(&segs).0, Method::Heuristic)
     };
@@ -604,7 +638,11 @@ pub fn plan_targeted(
 }
 
 /// Flagged sections grouped per row, adjacent ones merged into one leg.
-fn merge_sections(orchard: &Orchard, flagged: &[SectionRef]) -> Result<Vec<Seg>, Error> {
+fn merge_sections(
+    orchard: &Orchard,
+    fm: &FlightModel,
+    flagged: &[SectionRef],
+) -> Result<Vec<Seg>, Error> {
     let mut sorted: Vec<(usize, u32)> = Vec::with_capacity(flagged.len());
     for f in flagged {
         let ri = orchard.row_index(&f.row);
@@ -622,38 +660,33 @@ fn merge_sections(orchard: &Orchard, flagged: &[SectionRef]) -> Result<Vec<Seg>,
     }
     sorted.sort_unstable();
     sorted.dedup();
-    let mut segs: Vec<Seg> = Vec::new();
+    // Runs of adjacent sections: (row index, sections, from_ft, to_ft).
+    let mut runs: Vec<(usize, Vec<u32>, f64, f64)> = Vec::new();
     for (ri, k) in sorted {
-        let row = &orchard.rows[ri];
-        let Some((a, b)) = row.section_span(k) else {
+        let Some((a, b)) = orchard.rows[ri].section_range_ft(k) else {
             continue;
         };
-        if let Some(last) = segs.last_mut()
-            && last.row == row.id
-            && last.sections.last() == Some(&(k - 1))
+        if let Some(last) = runs.last_mut()
+            && last.0 == ri
+            && last.1.last() == Some(&(k - 1))
         {
-            last.sections.push(k);
-            last.b = b;
+            last.1.push(k);
+            last.3 = b;
             continue;
         }
-        segs.push(Seg {
-            row: row.id.clone(),
-            sections: vec![k],
-            a,
-            b,
-        });
+        runs.push((ri, vec![k], a, b));
     }
-    Ok(segs)
+    Ok(runs
+        .into_iter()
+        .map(|(ri, sections, a, b)| Seg::new(fm, &orchard.frame, &orchard.rows[ri], sections, a, b))
+        .collect())
 }
 
 /// Exact minimum-transit tour from home through every segment (either direction)
 /// and back. Returns (order with directions, transit distance in ft).
-fn held_karp(fm: &FlightModel, segs: &[Seg]) -> (Vec<(usize, bool)>, f64) {
+fn held_karp(segs: &[Seg]) -> (Vec<(usize, bool)>, f64) {
     let n = segs.len();
-    let ends: Vec<[(Xy, Xy); 2]> = segs
-        .iter()
-        .map(|s| [fm.ends(s.a, s.b, false), fm.ends(s.a, s.b, true)])
-        .collect();
+    let ends: Vec<[(Xy, Xy); 2]> = segs.iter().map(|s| s.ends).collect();
     let home = Xy::default();
     let states = 2 * n;
     let full = 1usize << n;
@@ -825,14 +858,14 @@ fn heuristic_tour(segs: &[Seg]) -> (Vec<(usize, bool)>, f64) {
 pub fn heuristic_gap(orchard: &Orchard, flagged: &[SectionRef]) -> Result<f64, Error> {
     let (mut fm, _) = FlightModel::new(&orchard.config, 0.0)?;
     fm.offset_ft = 0.0;
-    let segs = merge_sections(orchard, flagged)?;
+    let segs = merge_sections(orchard, &fm, flagged)?;
     if segs.is_empty() || segs.len() > EXACT_MAX_LEGS {
         return Err(Error::InvalidConfig {
             field: "flagged".into(),
             reason: format!("need 1..={EXACT_MAX_LEGS} legs, got {}", segs.len()),
         });
     }
-    let (_, exact) = held_karp(&fm, &segs);
+    let (_, exact) = held_karp(&segs);
     let (_, heur) = heuristic_tour(&segs);
     Ok((heur - exact) / exact.max(f64::MIN_POSITIVE))
 }
@@ -840,13 +873,13 @@ pub fn heuristic_gap(orchard: &Orchard, flagged: &[SectionRef]) -> Result<f64, E
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::route::config::OrchardConfig;
+    use crate::config::OrchardConfig;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
     use std::path::Path;
 
     fn orchard(rows: usize, battery_min: f64) -> Result<Orchard, Error> {
-        let text = include_str!("../../data/ORCHARD.toml")
+        let text = include_str!("../data/ORCHARD.toml")
             .replace("rows = 8", &format!("rows = {rows}"))
             .replace(
                 "battery_min = 20.0",
@@ -938,7 +971,13 @@ mod tests {
                                 .enumerate()
                                 .map(|(k, &ri)| {
                                     let r = &o.rows[ri];
-                                    fm.ends(r.start, r.end, dirs & (1 << k) != 0)
+                                    fm.ends(
+                                        &o.frame,
+                                        &r.line,
+                                        0.0,
+                                        r.length_ft(),
+                                        dirs & (1 << k) != 0,
+                                    )
                                 })
                                 .collect();
                             bt = bt.min(fm.sortie_cost(&legs).0);
@@ -1033,8 +1072,8 @@ mod tests {
         let (fm, _) = FlightModel::new(&o.config, 0.0)?;
         for seed in 0..5 {
             let flags = random_flags(&o, 6, 100 + seed);
-            let segs = merge_sections(&o, &flags)?;
-            let (_, hk) = held_karp(&fm, &segs);
+            let segs = merge_sections(&o, &fm, &flags)?;
+            let (_, hk) = held_karp(&segs);
             let n = segs.len();
             let mut idx: Vec<usize> = (0..n).collect();
             let mut best = f64::INFINITY;

@@ -6,7 +6,7 @@
 use crate::Error;
 use crate::inline::detect::{Alarm, Status};
 use crate::inline::sim::{Fault, FlowSample, SectionTruth};
-use crate::route::model::section_emitters;
+use crate::model::section_emitters;
 
 fn perr(file: &str, message: String) -> Error {
     Error::Parse {

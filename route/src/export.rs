@@ -16,9 +16,11 @@
 use serde_json::{Value, json};
 
 use crate::Error;
-use crate::route::config::LatLon;
-use crate::route::model::{M_PER_FT, Orchard, Xy};
-use crate::route::plan::{Plan, Sortie};
+use crate::config::LatLon;
+use crate::model::{M_PER_FT, Orchard, Xy};
+use crate::plan::{Plan, Sortie};
+use crate::wpml::KML_NS;
+use crate::xml::{self, XmlWriter};
 
 /// MAVLink command ids used in the missions (MAV_CMD enum).
 pub mod mav_cmd {
@@ -93,18 +95,18 @@ fn round(x: f64, decimals: i32) -> f64 {
     if r == 0.0 { 0.0 } else { r }
 }
 
-/// Heading of travel `a -> b`, degrees clockwise from north, in [0, 360).
-pub fn heading_deg(a: Xy, b: Xy) -> f64 {
-    (b.x - a.x).atan2(b.y - a.y).to_degrees().rem_euclid(360.0)
-}
-
 /// The sortie's waypoints: entry and exit of every leg.
 pub fn waypoints(plan: &Plan, sortie: &Sortie) -> Vec<Waypoint> {
     let fm = &plan.flight;
     let mut out = Vec::with_capacity(2 * sortie.legs.len());
     for leg in &sortie.legs {
+        let (entry, exit) = (
+            plan.frame.to_latlon(leg.entry),
+            plan.frame.to_latlon(leg.exit),
+        );
+        // The geodesic azimuth of travel at the leg's entry (WGS-84).
         let yaw = round(
-            (heading_deg(leg.entry, leg.exit) + fm.camera_yaw_offset_deg).rem_euclid(360.0),
+            (crate::geo::bearing_deg(entry, exit) + fm.camera_yaw_offset_deg).rem_euclid(360.0),
             2,
         );
         let (lo, hi) = (
@@ -555,16 +557,12 @@ pub fn read_litchi_csv(text: &str) -> Result<Vec<LitchiWaypoint>, Error> {
     Ok(out)
 }
 
-fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
-
-/// The KML of a sortie: the flight path (home at ground, climb, legs, home) and one
-/// placemark per waypoint.
-pub fn kml(plan: &Plan, sortie: &Sortie) -> String {
+/// The KML of a sortie (OGC KML 2.2): the flight path (home at ground, climb, legs,
+/// home) and one placemark per waypoint, written with `quick-xml`.
+///
+/// # Errors
+/// [`Error::Xml`] if writing fails.
+pub fn kml(plan: &Plan, sortie: &Sortie) -> Result<String, Error> {
     let alt_m = round(plan.flight.altitude_ft * M_PER_FT, 3);
     let wps = waypoints(plan, sortie);
     let h = plan.home;
@@ -578,42 +576,55 @@ pub fn kml(plan: &Plan, sortie: &Sortie) -> String {
     );
     path.push(format!("{},{},{alt_m}", h.lon, h.lat));
     path.push(format!("{},{},0", h.lon, h.lat));
-    let mut s = String::from(
-        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<kml xmlns=\"http://www.opengis.net/kml/2.2\">\n<Document>\n",
-    );
-    s += &format!("<name>sortie {}</name>\n", sortie.index);
-    s += &format!(
-        "<Placemark>\n<name>sortie {} path</name>\n<LineString>\n<altitudeMode>relativeToGround</altitudeMode>\n<coordinates>{}</coordinates>\n</LineString>\n</Placemark>\n",
-        sortie.index,
-        path.join(" ")
-    );
+    let mut x = XmlWriter::new("sortie.kml")?;
+    x.open("kml", &[("xmlns", KML_NS)])?;
+    x.open("Document", &[])?;
+    x.text("name", &format!("sortie {}", sortie.index))?;
+    x.open("Placemark", &[])?;
+    x.text("name", &format!("sortie {} path", sortie.index))?;
+    x.open("LineString", &[])?;
+    x.text("altitudeMode", "relativeToGround")?;
+    x.text("coordinates", &path.join(" "))?;
+    x.close("LineString")?;
+    x.close("Placemark")?;
     for (i, w) in wps.iter().enumerate() {
-        s += &format!(
-            "<Placemark>\n<name>WP{} {}</name>\n<Point>\n<altitudeMode>relativeToGround</altitudeMode>\n<coordinates>{},{},{alt_m}</coordinates>\n</Point>\n</Placemark>\n",
-            i + 1,
-            xml_escape(&w.label),
-            w.pos.lon,
-            w.pos.lat
-        );
+        x.open("Placemark", &[])?;
+        x.text("name", &format!("WP{} {}", i + 1, w.label))?;
+        x.open("Point", &[])?;
+        x.text("altitudeMode", "relativeToGround")?;
+        x.text(
+            "coordinates",
+            &format!("{},{},{alt_m}", w.pos.lon, w.pos.lat),
+        )?;
+        x.close("Point")?;
+        x.close("Placemark")?;
     }
-    s += "</Document>\n</kml>\n";
-    s
+    x.close("Document")?;
+    x.close("kml")?;
+    x.finish()
 }
 
-/// Reads every `<coordinates>` element of a KML as `(lon, lat, alt)` lists, in order.
+/// Reads every `<coordinates>` element of a KML (in the KML 2.2 namespace) as
+/// `(lon, lat, alt)` lists, in document order.
 ///
 /// # Errors
-/// [`Error::Parse`] on a tuple that is not three numbers.
+/// [`Error::Parse`] when the document is not well-formed XML, its root is not a KML
+/// 2.2 `kml` element, or a tuple is not three numbers.
 pub fn read_kml_coordinates(text: &str) -> Result<Vec<Vec<[f64; 3]>>, Error> {
+    let root = xml::parse(text, ".kml")?;
+    if root.ns.as_deref() != Some(KML_NS) || root.name != "kml" {
+        return Err(parse_err(
+            ".kml",
+            format!("root element is not {{{KML_NS}}}kml"),
+        ));
+    }
     let mut out = Vec::new();
-    let mut rest = text;
-    while let Some(a) = rest.find("<coordinates>") {
-        let after = &rest[a + "<coordinates>".len()..];
-        let Some(b) = after.find("</coordinates>") else {
-            return Err(parse_err(".kml", "unclosed <coordinates>".into()));
-        };
+    for e in root.descendants() {
+        if e.name != "coordinates" || e.ns.as_deref() != Some(KML_NS) {
+            continue;
+        }
         let mut list = Vec::new();
-        for tuple in after[..b].split_whitespace() {
+        for tuple in e.text.split_whitespace() {
             let v: Vec<f64> = tuple.split(',').filter_map(|x| x.parse().ok()).collect();
             let [lon, lat, alt] = v[..] else {
                 return Err(parse_err(".kml", format!("bad tuple {tuple:?}")));
@@ -621,7 +632,6 @@ pub fn read_kml_coordinates(text: &str) -> Result<Vec<Vec<[f64; 3]>>, Error> {
             list.push([lon, lat, alt]);
         }
         out.push(list);
-        rest = &after[b..];
     }
     Ok(out)
 }
@@ -655,20 +665,20 @@ pub fn geojson(plan: &Plan, orchard: &Orchard) -> String {
                            "distance_ft": round(s.distance_ft, 2), "flight_time_s": round(s.flight_time_s, 2)},
             "geometry": {"type": "LineString", "coordinates": coords},
         }));
-        if plan.mode == crate::route::plan::PlanMode::Targeted {
+        if plan.mode == crate::plan::PlanMode::Targeted {
             for l in &s.legs {
                 let Some(ri) = orchard.row_index(&l.row) else {
                     continue;
                 };
                 for &k in &l.sections {
-                    let Some((a, b)) = orchard.rows[ri].section_span(k) else {
+                    let Some((a, b)) = orchard.rows[ri].section_span(k, &orchard.frame) else {
                         continue;
                     };
                     features.push(json!({
                         "type": "Feature",
-                        "properties": {"kind": "section", "id": crate::route::model::section_id(&l.row, k),
+                        "properties": {"kind": "section", "id": crate::model::section_id(&l.row, k),
                                        "sortie": s.index,
-                                       "emitters": crate::route::model::section_emitters(&l.row, k)},
+                                       "emitters": crate::model::section_emitters(&l.row, k)},
                         "geometry": {"type": "LineString", "coordinates": [lonlat(plan, a), lonlat(plan, b)]},
                     }));
                 }
@@ -722,19 +732,24 @@ pub fn summary(plan: &Plan) -> Value {
 /// A draft thermal flight manifest for the sortie (FORMATS.md section 1), so that
 /// `orchard inspect` of the sortie's videos names the emitters: one `[[row]]` per
 /// filmed leg with `start_ft` at the leg's entry, `direction` as flown, the
-/// standoff along the camera axis, and explicit `[[row.emitters]]`: the three
-/// manifolds of every filmed section (ids from [`section_emitters`](crate::route::section_emitters)),
-/// placed `L/3` apart from `L/6` into the section (`L` = section length). Video
-/// paths are placeholders `<row>-<leg>-{baseline,inspection}.mp4` to fill in.
-pub fn thermal_manifest(plan: &Plan, orchard: &Orchard, sortie: &Sortie) -> String {
+/// standoff along the camera axis, the block's emitter type, and explicit
+/// `[[row.emitters]]`: the three manifolds of every filmed section (ids from
+/// [`section_emitters`](crate::section_emitters)), placed `L/3` apart from `L/6`
+/// into the section (`L` = section length). `[camera]` is the orchard's camera
+/// (model, field of view, palette). Video paths are placeholders
+/// `<row>-<leg>-{baseline,inspection}.mp4` to fill in.
+///
+/// The manifest is built as an [`orchard_formats::Manifest`] and serialised with
+/// serde + `toml`, so any row id (quotes, unicode) gives valid TOML that
+/// `orchard inspect` reads back unchanged.
+///
+/// # Errors
+/// [`Error::Manifest`] when serialisation fails.
+pub fn thermal_manifest(plan: &Plan, orchard: &Orchard, sortie: &Sortie) -> Result<String, Error> {
+    use orchard_formats::{Camera, Direction, EmitterSpec, Emitters, Manifest, RowSpec};
     let cfg = &orchard.config;
     let standoff = (plan.flight.altitude_ft - cfg.flight.canopy_ft).hypot(plan.flight.offset_ft);
-    let mut s = format!(
-        "# Draft flight manifest for `orchard inspect` (FORMATS.md section 1), sortie {}.\n\
-         # Replace the video paths with the sortie's recordings.\n\n\
-         [camera]\nmodel = \"flir-vue-pro-r-336\"\nhfov_deg = {:?}\npalette = \"white-hot\"\n",
-        sortie.index, cfg.camera.hfov_deg
-    );
+    let mut rows = Vec::with_capacity(sortie.legs.len());
     let mut seen: Vec<&str> = Vec::new();
     for (n, leg) in sortie.legs.iter().enumerate() {
         let Some(ri) = orchard.row_index(&leg.row) else {
@@ -752,51 +767,78 @@ pub fn thermal_manifest(plan: &Plan, orchard: &Orchard, sortie: &Sortie) -> Stri
         } else {
             f64::from(lo - 1) * l
         };
+        // A row filmed twice in one sortie gets the leg number as a suffix.
         let id = if seen.contains(&leg.row.as_str()) {
             format!("{}.{}", leg.row, n + 1)
         } else {
             leg.row.clone()
         };
         seen.push(&leg.row);
-        s += &format!(
-            "\n[[row]]\nid = \"{id}\"\nemitter = \"hadar-7110\"\nbaseline = \"{r}-{k}-baseline.mp4\"\n\
-             inspection = \"{r}-{k}-inspection.mp4\"\nstandoff_ft = {:?}\nstart_ft = {:?}\ndirection = \"{}\"\n",
-            round(standoff, 3),
-            round(start_ft, 3),
-            if leg.reversed { "reverse" } else { "forward" },
-            r = leg.row,
-            k = n + 1,
-        );
+        let mut emitters = Vec::new();
         for &k in &leg.sections {
-            for (j, e) in crate::route::model::section_emitters(&leg.row, k)
-                .iter()
+            for (j, e) in crate::model::section_emitters(&leg.row, k)
+                .into_iter()
                 .enumerate()
             {
                 let pos = f64::from(k - 1) * l + (j as f64 + 0.5) * l / 3.0;
                 if pos < len {
-                    s += &format!(
-                        "\n  [[row.emitters]]\n  id = \"{e}\"\n  position_ft = {:?}\n",
-                        round(pos, 3)
-                    );
+                    emitters.push(EmitterSpec {
+                        id: e,
+                        position_ft: round(pos, 3),
+                    });
                 }
             }
         }
+        let video =
+            |run: &str| std::path::PathBuf::from(format!("{}-{}-{run}.mp4", leg.row, n + 1));
+        rows.push(RowSpec {
+            id,
+            emitter: row.emitter,
+            baseline: video("baseline"),
+            inspection: video("inspection"),
+            clear: None,
+            rgb: None,
+            standoff_ft: round(standoff, 3),
+            start_ft: round(start_ft, 3),
+            direction: if leg.reversed {
+                Direction::Reverse
+            } else {
+                Direction::Forward
+            },
+            emitters: Emitters::Explicit(emitters),
+        });
     }
-    s
+    let manifest = Manifest {
+        camera: Camera {
+            model: Some(cfg.camera.model.clone()),
+            hfov_deg: cfg.camera.hfov_deg,
+            palette: cfg.camera.palette,
+        },
+        weather: None,
+        rows,
+    };
+    let body = manifest
+        .to_toml_string()
+        .map_err(|e| Error::Manifest(e.to_string()))?;
+    Ok(format!(
+        "# Draft flight manifest for `orchard inspect` (FORMATS.md section 1), sortie {}.\n\
+         # Replace the video paths with the sortie's recordings.\n\n{body}",
+        sortie.index
+    ))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::route::config::OrchardConfig;
-    use crate::route::plan::{SectionRef, plan_coverage, plan_targeted};
+    use crate::config::OrchardConfig;
+    use crate::plan::{SectionRef, plan_coverage, plan_targeted};
     use approx::assert_relative_eq;
     use std::path::Path;
 
     /// The bundled example orchard.
     fn orchard() -> Result<Orchard, Error> {
         Orchard::new(
-            OrchardConfig::from_toml(include_str!("../../data/ORCHARD.toml"), "t")?,
+            OrchardConfig::from_toml(include_str!("../data/ORCHARD.toml"), "t")?,
             Path::new("."),
         )
     }
@@ -889,7 +931,7 @@ mod tests {
         let o = orchard()?;
         for p in plans()? {
             for s in &p.sorties {
-                let c = read_kml_coordinates(&kml(&p, s))?;
+                let c = read_kml_coordinates(&kml(&p, s)?)?;
                 let wps = waypoints(&p, s);
                 assert_eq!(c.len(), 1 + wps.len());
                 assert_eq!(c[0].len(), wps.len() + 4);
@@ -921,7 +963,17 @@ mod tests {
         let o = orchard()?;
         for p in plans()? {
             for s in &p.sorties {
-                let text = thermal_manifest(&p, &o, s);
+                let text = thermal_manifest(&p, &o, s)?;
+                // `orchard inspect` reads it (the formats crate's validating parser).
+                let m = orchard_formats::Manifest::from_toml_str(&text)
+                    .map_err(|e| Error::Manifest(e.to_string()))?;
+                assert_eq!(m.rows.len(), s.legs.len());
+                assert_eq!(m.camera.model.as_deref(), Some("flir-vue-pro-r-336"));
+                assert!(
+                    m.rows
+                        .iter()
+                        .all(|r| r.emitter == orchard_formats::EmitterKind::Hadar7110)
+                );
                 let v: toml::Value =
                     toml::from_str(&text).map_err(|e| Error::Plot(e.to_string()))?;
                 let rows = v["row"].as_array().cloned().unwrap_or_default();
@@ -937,7 +989,7 @@ mod tests {
                     let want: Vec<String> = leg
                         .sections
                         .iter()
-                        .flat_map(|&k| crate::route::section_emitters(&leg.row, k))
+                        .flat_map(|&k| crate::section_emitters(&leg.row, k))
                         .filter(|e| ids.contains(e))
                         .collect();
                     assert_eq!(ids, want);
@@ -951,6 +1003,157 @@ mod tests {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// Issue 14, bad input: a row id with a quote and unicode, a spinner block and a
+    /// black-hot camera must give a manifest the manifest parser accepts as written.
+    #[test]
+    fn thermal_manifest_quotes_unicode_and_orchard_kinds() -> Result<(), Error> {
+        let dir = tempfile::tempdir()?;
+        let rows = r#"{"type": "FeatureCollection", "features": [
+          {"type": "Feature", "properties": {"id": "A\"1 é"},
+           "geometry": {"type": "LineString", "coordinates": [[-85.2590, 42.8735], [-85.2578, 42.8735]]}}]}"#;
+        std::fs::write(dir.path().join("rows.geojson"), rows)?;
+        let text = r#"
+[home]
+lat = 42.873
+lon = -85.258
+[camera]
+model = "dji-m30t-ir"
+palette = "black-hot"
+hfov_deg = 61.0
+[[block]]
+id = "w"
+rows_geojson = "rows.geojson"
+emitter = "spinner"
+"#;
+        let o = Orchard::new(OrchardConfig::from_toml(text, "t")?, dir.path())?;
+        assert_eq!(o.rows[0].id, "A\"1 é");
+        let p = plan_coverage(&o, 0.0)?;
+        let toml_text = thermal_manifest(&p, &o, &p.sorties[0])?;
+        let m = orchard_formats::Manifest::from_toml_str(&toml_text)
+            .map_err(|e| Error::Manifest(e.to_string()))?;
+        assert_eq!(m.rows.len(), 1);
+        assert_eq!(m.rows[0].id, "A\"1 é");
+        assert_eq!(m.rows[0].emitter, orchard_formats::EmitterKind::Spinner);
+        assert_eq!(m.camera.model.as_deref(), Some("dji-m30t-ir"));
+        assert_eq!(m.camera.palette, orchard_formats::Palette::BlackHot);
+        assert_eq!(m.camera.hfov_deg, 61.0);
+        // The emitter ids carry the row id too.
+        assert_eq!(m.rows[0].emitter_positions()[0].id, "A\"1 é1");
+        Ok(())
+    }
+
+    /// OGC KML 2.2 (OGC 07-147r2) facts the sortie KML must satisfy, checked on the
+    /// parsed document (quick-xml, namespace-resolved): root `kml` in the KML 2.2
+    /// namespace with one `Document`; only the schema's element names, in the
+    /// schema's child order (a Feature's `name` before its Geometry; a Geometry's
+    /// `altitudeMode` before `coordinates`); `altitudeMode` from the schema's
+    /// enumeration; `coordinates` as whitespace-separated `lon,lat[,alt]` tuples
+    /// with lon in [-180, 180] and lat in [-90, 90]; a Point has one tuple and a
+    /// LineString at least two.
+    fn check_ogc_kml(text: &str) {
+        let root = xml::parse(text, "sortie.kml").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            (root.ns.as_deref(), root.name.as_str()),
+            (Some(KML_NS), "kml")
+        );
+        assert_eq!(root.children.len(), 1);
+        assert_eq!(root.children[0].name, "Document");
+        // Allowed children, in schema order, of each element used.
+        let order: &[(&str, &[&str])] = &[
+            ("Document", &["name", "Placemark"]),
+            ("Placemark", &["name", "Point", "LineString"]),
+            ("Point", &["altitudeMode", "coordinates"]),
+            ("LineString", &["altitudeMode", "coordinates"]),
+            ("name", &[]),
+            ("altitudeMode", &[]),
+            ("coordinates", &[]),
+        ];
+        for e in root.descendants().into_iter().skip(1) {
+            assert_eq!(e.ns.as_deref(), Some(KML_NS), "{} outside KML 2.2", e.name);
+            let allowed = order
+                .iter()
+                .find(|(n, _)| *n == e.name)
+                .map(|(_, c)| *c)
+                .unwrap_or_else(|| panic!("<{}> is not expected in a sortie KML", e.name));
+            let mut last = 0;
+            for c in &e.children {
+                let pos = allowed
+                    .iter()
+                    .position(|a| *a == c.name)
+                    .unwrap_or_else(|| panic!("<{}> may not hold <{}>", e.name, c.name));
+                assert!(
+                    pos >= last,
+                    "<{}> before <{}> in <{}>",
+                    c.name,
+                    allowed[last],
+                    e.name
+                );
+                last = pos;
+            }
+            if e.name == "Placemark" {
+                let geoms = e
+                    .children
+                    .iter()
+                    .filter(|c| c.name == "Point" || c.name == "LineString");
+                assert_eq!(geoms.count(), 1, "one geometry per Placemark");
+            }
+            if e.name == "altitudeMode" {
+                assert!(
+                    ["clampToGround", "relativeToGround", "absolute"].contains(&e.text.as_str())
+                );
+            }
+            if e.name == "Point" || e.name == "LineString" {
+                let c = e
+                    .child(KML_NS, "coordinates")
+                    .unwrap_or_else(|| panic!("no coordinates"));
+                let tuples: Vec<Vec<f64>> = c
+                    .text
+                    .split_whitespace()
+                    .map(|t| {
+                        t.split(',')
+                            .map(|x| x.parse().unwrap_or(f64::NAN))
+                            .collect()
+                    })
+                    .collect();
+                for t in &tuples {
+                    assert!((2..=3).contains(&t.len()), "{t:?}");
+                    assert!(
+                        (-180.0..=180.0).contains(&t[0]) && (-90.0..=90.0).contains(&t[1]),
+                        "{t:?}"
+                    );
+                    assert!(t.iter().all(|x| x.is_finite()));
+                }
+                if e.name == "Point" {
+                    assert_eq!(tuples.len(), 1);
+                } else {
+                    assert!(tuples.len() >= 2);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn kml_is_valid_ogc_kml_2_2() -> Result<(), Error> {
+        for p in plans()? {
+            for s in &p.sorties {
+                check_ogc_kml(&kml(&p, s)?);
+            }
+        }
+        // Labels with markup characters are escaped, not broken.
+        let p = plans()?.remove(0);
+        let mut s = p.sorties[0].clone();
+        s.legs[0].row = "A<&>\"é".into();
+        let text = kml(&p, &s)?;
+        check_ogc_kml(&text);
+        let root = xml::parse(&text, "k")?;
+        assert!(
+            root.descendants()
+                .iter()
+                .any(|e| e.name == "name" && e.text.starts_with("WP1 A<&>\"é-"))
+        );
         Ok(())
     }
 
@@ -974,10 +1177,20 @@ mod tests {
     }
 
     #[test]
-    fn heading_convention() {
-        let o = Xy::default();
-        assert_eq!(heading_deg(o, Xy { x: 0.0, y: 1.0 }), 0.0);
-        assert_eq!(heading_deg(o, Xy { x: 1.0, y: 0.0 }), 90.0);
-        assert_eq!(heading_deg(o, Xy { x: -1.0, y: 0.0 }), 270.0);
+    fn heading_convention() -> Result<(), Error> {
+        // The example orchard's rows run east (azimuth 89.9996 deg at the west end,
+        // Python geographiclib 2.1) and alternate direction: 90 or 270 deg.
+        for p in plans()? {
+            for s in &p.sorties {
+                for (w, leg) in waypoints(&p, s)
+                    .iter()
+                    .zip(s.legs.iter().flat_map(|l| [l, l]))
+                {
+                    let want = if leg.reversed { 270.0 } else { 90.0 };
+                    assert!((w.yaw_deg - want).abs() < 0.01, "{} vs {want}", w.yaw_deg);
+                }
+            }
+        }
+        Ok(())
     }
 }

@@ -5,8 +5,8 @@ use std::path::Path;
 use plotters::prelude::*;
 
 use crate::Error;
-use crate::route::model::{Orchard, Xy};
-use crate::route::plan::Plan;
+use crate::model::{Orchard, Xy};
+use crate::plan::Plan;
 
 /// Colours cycled over sorties.
 const SORTIE_COLOURS: [RGBColor; 6] = [
@@ -69,8 +69,8 @@ fn draw<DB: DrawingBackend>(
     let title = format!(
         "{} plan: {} sorties, wind {} m/s",
         match plan.mode {
-            crate::route::plan::PlanMode::Coverage => "coverage",
-            crate::route::plan::PlanMode::Targeted => "targeted",
+            crate::plan::PlanMode::Coverage => "coverage",
+            crate::plan::PlanMode::Targeted => "targeted",
         },
         plan.sorties.len(),
         plan.flight.wind_mps

@@ -355,7 +355,7 @@ mod tests {
     #[test]
     fn meets_targets_on_fresh_seeds() -> Result<(), Error> {
         let cfg = SprayConfig::default();
-        let rows: Vec<(String, u32)> = crate::route::model::row_ids("A", 20)
+        let rows: Vec<(String, u32)> = crate::model::row_ids("A", 20)
             .into_iter()
             .map(|r| (r, 13))
             .collect();
