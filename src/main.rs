@@ -63,10 +63,10 @@ enum Command {
     #[cfg(feature = "camera")]
     Telemetry(cmd::camera::TelemetryArgs),
     /// Orchard flight route planner.
-    #[cfg(feature = "gimbal")]
+    #[cfg(feature = "route")]
     Route(cmd::route::RouteArgs),
     /// In-line flow-sensor alarms: simulate and detect.
-    #[cfg(feature = "gimbal")]
+    #[cfg(feature = "route")]
     Inline(cmd::route::InlineArgs),
 }
 
@@ -98,9 +98,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Radiometry(a) => cmd::camera::run_radiometry(a),
         #[cfg(feature = "camera")]
         Command::Telemetry(a) => cmd::camera::run_telemetry(a),
-        #[cfg(feature = "gimbal")]
+        #[cfg(feature = "route")]
         Command::Route(a) => cmd::route::run_route(a),
-        #[cfg(feature = "gimbal")]
+        #[cfg(feature = "route")]
         Command::Inline(a) => cmd::route::run_inline(a),
     }
 }

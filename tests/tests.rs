@@ -22,7 +22,7 @@ mod sip;
 #[cfg(feature = "gimbal")]
 mod gimbal;
 // Route planner and in-line alarms (`orchard route|inline`).
-#[cfg(feature = "gimbal")]
+#[cfg(feature = "route")]
 mod route;
 // Real camera files: radiometry and telemetry (`orchard radiometry|telemetry`).
 #[cfg(feature = "camera")]

@@ -9,7 +9,7 @@ pub mod dataset;
 pub mod gimbal;
 #[cfg(feature = "vision")]
 pub mod inspect;
-#[cfg(feature = "gimbal")]
+#[cfg(feature = "route")]
 pub mod route;
 #[cfg(feature = "controls")]
 pub mod segway;
