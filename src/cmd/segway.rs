@@ -298,7 +298,7 @@ fn segway_region(
         print_json(&Regions { regions: reports })
     } else {
         for r in &reports {
-            println!("{r}");
+            emit(false, r)?;
         }
         Ok(())
     }

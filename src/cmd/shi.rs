@@ -126,6 +126,10 @@ enum ShiCommand {
         json: bool,
     },
     /// Feasible p-delta region (minimum-phase DT system) on a grid, boundaries refined.
+    ///
+    /// Grids are limited to 100000 points per axis and 4000000 in all (about 5 s of
+    /// CPU; the memory budget is 2 GiB): the boundaries are bisected past the grid,
+    /// so a coarse grid gives the same boundaries.
     #[command(allow_negative_numbers = true)]
     Region {
         #[command(flatten)]
@@ -328,7 +332,7 @@ pub fn run_shi(args: ShiArgs) -> anyhow::Result<ExitCode> {
                 print_json(&summary::Regions { regions })?;
             } else {
                 for r in &regions {
-                    println!("{r}");
+                    emit(false, r)?;
                 }
             }
         }

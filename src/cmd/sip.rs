@@ -397,7 +397,7 @@ fn sip_region(
         (true, _) => print_json(&Regions { regions: reports }),
         (false, _) => {
             for r in &reports {
-                println!("{r}");
+                emit(false, r)?;
             }
             Ok(())
         }
