@@ -672,6 +672,19 @@ fn r16_nan_inf_and_negative_values_are_clear_errors() {
         "tolerance",
     );
     exits_1_with(&["sysid", "prbs", "--period", "nan", "--json"], "period");
+    // Used to abort with "memory allocation of 800000000000 bytes failed".
+    exits_1_with(
+        &[
+            "sysid",
+            "prbs",
+            "--order",
+            "5",
+            "--samples",
+            "100000000000",
+            "--json",
+        ],
+        "MiB",
+    );
     exits_1_with(
         &[
             "shi",

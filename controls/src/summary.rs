@@ -376,11 +376,24 @@ pub struct PrbsReport {
     pub sequence: Vec<f64>,
 }
 
+/// Most samples [`prbs_report`] returns: 2^24 (128 MiB of samples, some 220 MB
+/// of printed JSON), eight periods of the longest sequence.
+pub const MAX_PRBS_SAMPLES: usize = 1 << 24;
+
 /// The first `samples` values (default: one period) of the order-`order` PRBS.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for an order outside 2..=20.
+/// [`Error::InvalidArgument`] for an order outside 2..=20 or more than
+/// [`MAX_PRBS_SAMPLES`] samples (checked before anything is allocated).
 pub fn prbs_report(order: u32, samples: Option<usize>) -> Result<PrbsReport, Error> {
+    if let Some(n) = samples.filter(|&n| n > MAX_PRBS_SAMPLES) {
+        return Err(Error::InvalidArgument {
+            what: format!(
+                "{n} PRBS samples would need {} MiB; at most {MAX_PRBS_SAMPLES} are printed",
+                (n as u128 * 8) >> 20
+            ),
+        });
+    }
     let seq = Prbs::new(order)?;
     let sequence = seq.sequence(samples.unwrap_or(seq.period()));
     Ok(PrbsReport {
@@ -576,6 +589,12 @@ mod tests {
     fn prbs_balance_is_plus_one_per_period() -> Result<(), Error> {
         let r = prbs_report(5, None)?;
         assert_eq!((r.period, r.sequence.len(), r.balance), (31, 31, 1.0));
+        // Two periods: balance +2. A huge count is refused before allocating.
+        assert_eq!(prbs_report(5, Some(62))?.balance, 2.0);
+        assert!(matches!(
+            prbs_report(5, Some(usize::MAX)),
+            Err(Error::InvalidArgument { .. })
+        ));
         Ok(())
     }
 }
