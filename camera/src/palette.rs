@@ -244,7 +244,7 @@ pub struct Detection {
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn detect(rgb: &[u8]) -> Result<Detection, Error> {
-    if rgb.is_empty() || rgb.len() % 3 != 0 {
+    if rgb.is_empty() || !rgb.len().is_multiple_of(3) {
         return Err(Error::UnknownPalette {
             reason: format!("{} bytes is not an RGB frame", rgb.len()),
         });

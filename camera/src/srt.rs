@@ -361,10 +361,12 @@ fn key_values(body: &str, mut f: impl FnMut(&str, &str)) {
                 i += 2;
                 continue;
             }
-        } else if let Some((k, v)) = tok.split_once(':') {
-            if !k.is_empty() && !v.is_empty() && !v.contains(':') {
-                f(k, v);
-            }
+        } else if let Some((k, v)) = tok.split_once(':')
+            && !k.is_empty()
+            && !v.is_empty()
+            && !v.contains(':')
+        {
+            f(k, v);
         }
         i += 1;
     }
@@ -458,19 +460,19 @@ fn read_cue(body: &str) -> CueFields {
         c.captured_at = find_datetime(body);
         return c;
     }
-    if let Some(g) = call_groups(body, "GPS").into_iter().next() {
-        if g.len() >= 2 {
-            c.gps = Some((Field::parse(g[0]), Field::parse(g[1])));
-            if let Some(a) = g.get(2) {
-                c.gps_alt = Field::parse(a);
-            }
+    if let Some(g) = call_groups(body, "GPS").into_iter().next()
+        && g.len() >= 2
+    {
+        c.gps = Some((Field::parse(g[0]), Field::parse(g[1])));
+        if let Some(a) = g.get(2) {
+            c.gps_alt = Field::parse(a);
         }
     }
-    if let Some(g) = call_groups(body, "BAROMETER").into_iter().next() {
-        if let Some(v) = g.first() {
-            c.barometer = Field::parse(v);
-            c.baro_call = true;
-        }
+    if let Some(g) = call_groups(body, "BAROMETER").into_iter().next()
+        && let Some(v) = g.first()
+    {
+        c.barometer = Field::parse(v);
+        c.baro_call = true;
     }
     if let Some(g) = call_groups(body, "G.PRY").into_iter().next() {
         // G.PRY (pitch, roll, yaw)
@@ -486,10 +488,10 @@ fn read_cue(body: &str) -> CueFields {
         c.compact = true;
         for piece in body.split(',') {
             let p = piece.trim();
-            if let Some(v) = p.strip_prefix("H ") {
-                if v.trim_end().ends_with('m') || Field::parse(v) == Field::NotAvailable {
-                    c.height_h = Field::parse(v);
-                }
+            if let Some(v) = p.strip_prefix("H ")
+                && (v.trim_end().ends_with('m') || Field::parse(v) == Field::NotAvailable)
+            {
+                c.height_h = Field::parse(v);
             }
         }
     }
@@ -506,10 +508,10 @@ pub fn parse_srt(text: &str, path: &Path, options: &SrtOptions) -> Result<Track,
     let lines: Vec<&str> = text.lines().collect();
     let mut timings: Vec<(usize, f64, f64, bool)> = Vec::new();
     for (i, l) in lines.iter().enumerate() {
-        if l.contains("-->") {
-            if let Some((a, b, ov)) = parse_timing(l) {
-                timings.push((i, a, b, ov));
-            }
+        if l.contains("-->")
+            && let Some((a, b, ov)) = parse_timing(l)
+        {
+            timings.push((i, a, b, ov));
         }
     }
     if timings.is_empty() {

@@ -40,8 +40,9 @@ fn close(a: Option<f64>, b: f64) -> bool {
 /// are read off the files by eye.
 #[test]
 fn every_srt_sample_parses() -> R {
-    // (file, records, dialect, first lat, first lon)
-    let cases: [(&str, usize, Dialect, Option<(f64, f64)>); 12] = [
+    // (file, records, dialect, first lat/lon)
+    type Case = (&'static str, usize, Dialect, Option<(f64, f64)>);
+    let cases: [Case; 12] = [
         (
             "TRUNCATED300_m2zoom.SRT",
             300,
@@ -75,7 +76,7 @@ fn every_srt_sample_parses() -> R {
         ("mavic_air.SRT", 2, Dialect::NoPosition, None),
         (
             "mavic_air2.srt",
-            0,
+            25,
             Dialect::Bracket,
             Some((41.420684, 2.162162)),
         ),
@@ -107,9 +108,7 @@ fn every_srt_sample_parses() -> R {
     ];
     for (name, n, dialect, first) in cases {
         let t = srt(name)?;
-        if n > 0 {
-            assert_eq!(t.records.len(), n, "{name}");
-        }
+        assert_eq!(t.records.len(), n, "{name}");
         assert_eq!(t.dialect, dialect, "{name}");
         let r = &t.records[0];
         match first {

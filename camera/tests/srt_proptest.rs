@@ -10,7 +10,7 @@ use proptest::prelude::*;
 /// Fragments of real SRT dialects, plus noise, to be shuffled together.
 fn fragment() -> impl Strategy<Value = String> {
     prop_oneof![
-        (0u32..7200_000, 0u32..2000).prop_map(|(a, d)| {
+        (0u32..7_200_000, 0u32..2000).prop_map(|(a, d)| {
             let f = |ms: u32| {
                 format!(
                     "{:02}:{:02}:{:02},{:03}",

@@ -143,7 +143,7 @@ impl FlirModel {
     fn signal_to_c(&self, s: f64) -> f64 {
         let p = &self.planck;
         let arg = p.r1 / (p.r2 * (s + p.o)) + p.f;
-        if !(arg > 0.0) || s + p.o <= 0.0 {
+        if arg.is_nan() || arg <= 0.0 || s + p.o <= 0.0 {
             return f64::NAN;
         }
         let t = p.b / arg.ln() - KELVIN;
