@@ -558,4 +558,110 @@ mod tests {
         m.emissivity = 0.9;
         assert!(m.temperature_c(raw) > t1 + 1.0);
     }
+
+    /// Builds a JPEG whose FLIR FFF (split over `parts` APP1 segments) holds a
+    /// raw-data record with `raw_payload` and a big-endian CameraInfo record.
+    fn synthetic_rjpeg(w: u16, h: u16, raw_payload: &[u8], parts: usize) -> Vec<u8> {
+        let mut raw_rec = vec![0u8; 0x20];
+        raw_rec[0..2].copy_from_slice(&2u16.to_le_bytes());
+        raw_rec[2..4].copy_from_slice(&w.to_le_bytes());
+        raw_rec[4..6].copy_from_slice(&h.to_le_bytes());
+        raw_rec.extend_from_slice(raw_payload);
+        let mut info = vec![0u8; 0x340];
+        let put =
+            |b: &mut Vec<u8>, at: usize, v: f32| b[at..at + 4].copy_from_slice(&v.to_be_bytes());
+        info[0..2].copy_from_slice(&2u16.to_be_bytes());
+        for (at, v) in [
+            (0x20, 1.0f32),
+            (0x24, 0.0),
+            (0x28, 295.15),
+            (0x2c, 295.15),
+            (0x30, 295.15),
+            (0x34, 1.0),
+            (0x3c, 50.0), // percent: read as 0.5
+            (0x58, 17096.453),
+            (0x5c, 1428.0),
+            (0x60, 1.0),
+            (0x70, 0.006569),
+            (0x74, 0.012620),
+            (0x78, -0.002276),
+            (0x7c, -0.006670),
+            (0x80, 1.9),
+            (0x30c, 0.046582058),
+        ] {
+            put(&mut info, at, v);
+        }
+        info[0x308..0x30c].copy_from_slice(&(-267i32).to_be_bytes());
+        // FFF: header, directory of 2 entries, records.
+        let dir = 0x40usize;
+        let raw_off = dir + 2 * 0x20;
+        let info_off = raw_off + raw_rec.len();
+        let mut fff = vec![0u8; raw_off];
+        fff[..4].copy_from_slice(b"FFF\0");
+        fff[0x14..0x18].copy_from_slice(&100u32.to_be_bytes());
+        fff[0x18..0x1c].copy_from_slice(&(dir as u32).to_be_bytes());
+        fff[0x1c..0x20].copy_from_slice(&2u32.to_be_bytes());
+        for (k, (kind, off, len)) in [(1u16, raw_off, raw_rec.len()), (0x20, info_off, info.len())]
+            .into_iter()
+            .enumerate()
+        {
+            let e = dir + k * 0x20;
+            fff[e..e + 2].copy_from_slice(&kind.to_be_bytes());
+            fff[e + 0x0c..e + 0x10].copy_from_slice(&(off as u32).to_be_bytes());
+            fff[e + 0x10..e + 0x14].copy_from_slice(&(len as u32).to_be_bytes());
+        }
+        fff.extend_from_slice(&raw_rec);
+        fff.extend_from_slice(&info);
+        let mut jpeg = vec![0xFF, 0xD8];
+        let chunk = fff.len().div_ceil(parts);
+        for (k, c) in fff.chunks(chunk).enumerate() {
+            let mut payload = b"FLIR\0\x01".to_vec();
+            payload.push(k as u8);
+            payload.push((parts - 1) as u8);
+            payload.extend_from_slice(c);
+            jpeg.extend_from_slice(&[0xFF, 0xE1]);
+            jpeg.extend_from_slice(&((payload.len() + 2) as u16).to_be_bytes());
+            jpeg.extend_from_slice(&payload);
+        }
+        jpeg.extend_from_slice(&[0xFF, 0xD9]);
+        jpeg
+    }
+
+    #[test]
+    fn byte_swapped_png_raw_and_big_endian_camera_info() -> Result<(), Box<dyn std::error::Error>> {
+        // A smooth 8x4 ramp stored as FLIR does: each value byte-swapped, then PNG.
+        let (w, h) = (8u16, 4u16);
+        let truth: Vec<u16> = (0..32u16).map(|i| 5000 + 7 * i).collect();
+        let swapped: Vec<u16> = truth.iter().map(|v| v.swap_bytes()).collect();
+        let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(8, 4, swapped)
+            .ok_or("buf")?;
+        let mut png = Vec::new();
+        img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)?;
+        let jpeg = synthetic_rjpeg(w, h, &png, 3);
+        let path = Path::new("synthetic.jpg");
+        let segs = crate::jpeg::segments(&jpeg, path)?;
+        let d = read(&segs, path)?;
+        assert_eq!((d.width, d.height, d.raw_storage), (8, 4, "png-swapped"));
+        assert_eq!(d.raw, truth);
+        let m = d.model.ok_or("model")?;
+        assert!((m.relative_humidity - 0.5).abs() < 1e-6);
+        assert!((m.reflected_temp_c - 22.0).abs() < 1e-4);
+        assert_eq!(m.planck.o, -267.0);
+        // Little-endian raw words, one part missing: a truncation error.
+        let raw_le: Vec<u8> = truth.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let jpeg = synthetic_rjpeg(w, h, &raw_le, 2);
+        let d = read(&crate::jpeg::segments(&jpeg, path)?, path)?;
+        assert_eq!((d.raw_storage, &d.raw), ("raw-le", &truth));
+        let mut cut = jpeg.clone();
+        let second = cut.windows(5).rposition(|x| x == b"FLIR\0").ok_or("part")? - 4;
+        cut.truncate(second);
+        cut.extend_from_slice(&[0xFF, 0xD9]);
+        let e = read(&crate::jpeg::segments(&cut, path)?, path);
+        assert!(matches!(e, Err(Error::Truncated { .. })), "{e:?}");
+        // Raw image shorter than width x height.
+        let jpeg = synthetic_rjpeg(w, h, &raw_le[..40], 1);
+        let e = read(&crate::jpeg::segments(&jpeg, path)?, path);
+        assert!(matches!(e, Err(Error::Truncated { .. })), "{e:?}");
+        Ok(())
+    }
 }
