@@ -1,8 +1,12 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 system packages `orchard` needs: OpenCV 4.6 and FFmpeg 5.1
 # development libraries for the bindings, clang/libclang for bindgen, pkg-config,
-# fontconfig for plot text, the ffmpeg CLI (ffprobe, used by tests) and Chromium
-# (headless rendering check of the HTML report).
+# fontconfig for plot text, and for the tests: the ffmpeg CLI (ffprobe),
+# Chromium (headless rendering check of the HTML report), and Slurm with munge
+# (scripts/test-slurm.sh runs a real single-node Slurm).
+#
+#   scripts/install-deps.sh               # everything (build and tests)
+#   scripts/install-deps.sh --build-only  # what building and running orchard needs (the Containerfile)
 #
 # Idempotent: when every package is already present it only runs `dpkg -s` and
 # returns in well under a second. Set ORCHARD_SKIP_APT=1 to skip it entirely.
@@ -11,6 +15,10 @@ set -euo pipefail
 if [ "${ORCHARD_SKIP_APT:-0}" = "1" ]; then
   exit 0
 fi
+build_only=0
+if [ "${1:-}" = "--build-only" ]; then
+  build_only=1
+fi
 
 PACKAGES=(
   build-essential pkg-config ca-certificates clang libclang-dev
@@ -18,9 +26,15 @@ PACKAGES=(
   libavcodec-dev libavformat-dev libavutil-dev libswscale-dev libswresample-dev
   libavfilter-dev libavdevice-dev
   libfontconfig1-dev
+)
+TEST_PACKAGES=(
   ffmpeg
   chromium
+  slurm-wlm munge
 )
+if [ "$build_only" = 0 ]; then
+  PACKAGES+=("${TEST_PACKAGES[@]}")
+fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do
