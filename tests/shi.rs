@@ -535,6 +535,24 @@ fn r16_huge_plants_are_refused_not_a_hang() {
         ],
         "matrix exponential",
     );
+    // A region of such a plant is refused too, not silently infeasible everywhere.
+    exits_1_with(
+        &[
+            "shi",
+            "region",
+            "--tf",
+            fast,
+            "--hold",
+            "ftshi",
+            "--duty",
+            "0.1:1:3",
+            "--period",
+            "0.1:1:3",
+            "--reference",
+            "--json",
+        ],
+        "matrix exponential",
+    );
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("huge.json");
     std::fs::write(

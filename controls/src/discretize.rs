@@ -42,6 +42,28 @@ pub const EXPM_MAX_NORM: f64 = 4.25 * (1u128 << MAX_SQUARINGS) as f64;
 /// Squarings the exponential may need (see [`EXPM_MAX_NORM`]).
 const MAX_SQUARINGS: u32 = 64;
 
+/// `||M t||_1` (the largest absolute column sum), or an error naming it when it
+/// exceeds [`EXPM_MAX_NORM`]: `e^{M t}` would not be computed. `M` must be finite.
+///
+/// # Errors
+/// [`Error::Numerical`] over the limit.
+pub(crate) fn check_expm_norm(m: &DMatrix<f64>, t: f64) -> Result<f64, Error> {
+    let norm = (0..m.ncols())
+        .map(|j| m.column(j).iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0_f64, f64::max)
+        * t.abs();
+    // The norm is finite here (every entry is), so `>` also covers the limit.
+    if norm > EXPM_MAX_NORM {
+        return Err(Error::Numerical {
+            what: format!(
+                "matrix exponential: ||A delta||_1 = {norm:.1e} exceeds {EXPM_MAX_NORM:.1e} \
+                 (the plant is some 1e19 times faster than the sampling period; rescale it)"
+            ),
+        });
+    }
+    Ok(norm)
+}
+
 /// `e^M` by nalgebra's Padé scaling and squaring, refused (instead of looping or
 /// returning infinities) when `M` is not finite, its norm exceeds
 /// [`EXPM_MAX_NORM`], or the result overflows.
@@ -54,18 +76,7 @@ pub(crate) fn expm(m: &DMatrix<f64>) -> Result<DMatrix<f64>, Error> {
             what: "matrix exponential of a matrix with a non-finite entry".into(),
         });
     }
-    let norm = (0..m.ncols())
-        .map(|j| m.column(j).iter().map(|v| v.abs()).sum::<f64>())
-        .fold(0.0_f64, f64::max);
-    // The norm is finite here (every entry is), so `>` also covers the limit.
-    if norm > EXPM_MAX_NORM {
-        return Err(Error::Numerical {
-            what: format!(
-                "matrix exponential: ||A delta||_1 = {norm:.1e} exceeds {EXPM_MAX_NORM:.1e} \
-                 (the plant is some 1e19 times faster than the sampling period; rescale it)"
-            ),
-        });
-    }
+    let norm = check_expm_norm(m, 1.0)?;
     let e = m.exp();
     if e.iter().any(|v| !v.is_finite()) {
         return Err(Error::Numerical {

@@ -808,7 +808,9 @@ pub fn check_grid_budget(duty: &Grid, period_s: &Grid) -> Result<(), Error> {
 ///
 /// # Errors
 /// As [`Oracle::new`]; [`Error::InvalidArgument`] for an empty grid, a duty outside
-/// (0, 1] or a non-positive period in the grid, or a bad tolerance.
+/// (0, 1] or a non-positive period in the grid, a bad tolerance, or a grid over
+/// the budget ([`check_grid_budget`]); [`Error::Numerical`] when `||A||` times the
+/// largest period exceeds [`crate::discretize::EXPM_MAX_NORM`].
 ///
 /// # Example
 /// ```
@@ -841,6 +843,9 @@ pub fn feasible_region(sys: &StateSpace, cfg: &RegionConfig) -> Result<Region, E
             what: format!("boundary tolerance {} must be > 0", cfg.boundary_tol),
         });
     }
+    // Every grid point samples the plant over at most the largest period: refuse a
+    // plant too fast to sample there instead of marking its points infeasible.
+    crate::discretize::check_expm_norm(&sys.a, cfg.period_s.hi)?;
     let oracle = Oracle::with_structural_zero(sys, cfg.method, cfg.structural_zero)?;
     let hold = cfg.hold;
     let duty = cfg.duty.values();
