@@ -179,3 +179,50 @@ fn read_h20t_params(d: &[u8]) -> Option<DjiParams> {
         ambient_temp_c: u16_at(0x4c)?,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn seg(marker: u8, payload: &[u8]) -> Vec<u8> {
+        let mut v = vec![0xFF, marker];
+        v.extend_from_slice(&u16::try_from(payload.len() + 2).unwrap_or(0).to_be_bytes());
+        v.extend_from_slice(payload);
+        v
+    }
+
+    /// An XT S-style file: counts in APP4, a 320x240 preview over a 160x120 raw.
+    #[test]
+    fn app4_counts_under_a_double_size_preview() -> Result<(), Error> {
+        let truth: Vec<u16> = (0..160u32 * 120).map(|i| (3000 + i % 977) as u16).collect();
+        let bytes: Vec<u8> = truth.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let mut f = vec![0xFF, 0xD8];
+        f.extend(seg(0xE1, b"Exif\0\0II*\0 Make DJI\0"));
+        f.extend(seg(0xE4, &bytes));
+        // SOF0: precision 8, height 240, width 320, 1 component.
+        f.extend(seg(0xC0, &[8, 0, 240, 1, 64, 1, 1, 0x11, 0]));
+        f.extend(seg(0xDA, &[1]));
+        f.extend([0xFF, 0xD9]);
+        let path = Path::new("xts.jpg");
+        let segs = crate::jpeg::segments(&f, path)?;
+        assert!(looks_dji(&segs, f.len()));
+        let d = read(&segs, path)?;
+        assert_eq!(
+            (d.width, d.height, d.app, d.preview),
+            (160, 120, 4, Some((320, 240)))
+        );
+        assert_eq!(d.raw, truth);
+        assert!(d.params.is_none());
+        // Without the thermal segments: not radiometric.
+        let mut g = vec![0xFF, 0xD8];
+        g.extend(seg(0xE1, b"Exif\0\0II*\0 Make DJI\0"));
+        g.extend(seg(0xC0, &[8, 0, 240, 1, 64, 1, 1, 0x11, 0]));
+        g.extend([0xFF, 0xD9]);
+        let segs = crate::jpeg::segments(&g, path)?;
+        assert!(matches!(
+            read(&segs, path),
+            Err(Error::NotRadiometric { .. })
+        ));
+        Ok(())
+    }
+}
