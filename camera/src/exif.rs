@@ -180,6 +180,30 @@ pub(crate) fn iso_seconds(s: &str) -> Option<f64> {
     Some((days * 86_400 + h * 3600 + mi * 60 + se) as f64 + frac)
 }
 
+/// Capture time (ISO 8601) of a JPEG still from its first 256 KiB only
+/// (EXIF sits at the start), for ordering large folders cheaply.
+pub fn capture_time(path: &Path) -> Option<String> {
+    use std::io::Read;
+    const PREFIX: u64 = 256 * 1024;
+    let mut buf = Vec::new();
+    std::fs::File::open(path)
+        .ok()?
+        .take(PREFIX)
+        .read_to_end(&mut buf)
+        .ok()?;
+    if !jpeg::is_jpeg(&buf) {
+        return None;
+    }
+    let segs = jpeg::segments_of_prefix(&buf, path);
+    let ex = parse_exif(&segs).ok()??;
+    let field = |t| ex.get_field(t, In::PRIMARY).map(|f| &f.value);
+    let subsec = field(Tag::SubSecTimeOriginal).and_then(ascii);
+    field(Tag::DateTimeOriginal)
+        .or(field(Tag::DateTime))
+        .and_then(ascii)
+        .and_then(|d| iso_datetime(&d, subsec.as_deref()))
+}
+
 /// Reads the telemetry of a still (JPEG with EXIF and/or DJI XMP).
 ///
 /// # Errors

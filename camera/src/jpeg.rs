@@ -138,6 +138,43 @@ pub(crate) fn segments<'a>(bytes: &'a [u8], path: &Path) -> Result<Segments<'a>,
     }
 }
 
+/// The segments of a JPEG prefix (the first bytes of a file): like
+/// [`segments`], but a cut-off segment ends the list instead of failing.
+pub(crate) fn segments_of_prefix<'a>(bytes: &'a [u8], path: &Path) -> Segments<'a> {
+    let mut end = bytes.len();
+    loop {
+        match segments(&bytes[..end], path) {
+            Ok(s) => return s,
+            Err(_) if end > 4 => {
+                // Walk again up to the last complete segment.
+                let mut pos = 2usize;
+                let mut last_good = 2usize;
+                while pos + 4 <= end && bytes[pos] == 0xFF {
+                    let len = usize::from(u16::from_be_bytes([bytes[pos + 2], bytes[pos + 3]]));
+                    if len < 2 || pos + 2 + len > end {
+                        break;
+                    }
+                    pos += 2 + len;
+                    last_good = pos;
+                }
+                if last_good >= end {
+                    return Segments {
+                        list: Vec::new(),
+                        reached_sos: false,
+                    };
+                }
+                end = last_good;
+            }
+            Err(_) => {
+                return Segments {
+                    list: Vec::new(),
+                    reached_sos: false,
+                };
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

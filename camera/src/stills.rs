@@ -171,12 +171,7 @@ fn order_by_capture_time(files: &mut [PathBuf]) {
     files.sort();
     let times: Vec<Option<f64>> = files
         .iter()
-        .map(|p| {
-            crate::exif::read_still(p)
-                .ok()
-                .and_then(|s| s.record.captured_at)
-                .and_then(|t| crate::exif::iso_seconds(&t))
-        })
+        .map(|p| crate::exif::capture_time(p).and_then(|t| crate::exif::iso_seconds(&t)))
         .collect();
     if times.iter().all(Option::is_some) {
         let mut t: Vec<f64> = times.iter().flatten().copied().collect();

@@ -579,3 +579,31 @@ fn bad_radiometric_inputs_give_clear_errors() -> R {
     }
     Ok(())
 }
+
+/// A folder of stills is ordered by capture time, not by name, and the
+/// capture time read from the file's first 256 KiB equals the full read.
+#[test]
+fn still_folder_is_ordered_by_capture_time() -> R {
+    let dir = tempfile::tempdir()?;
+    // XT R 2018-05-16, XT2 2018-07-27; names in the other order.
+    std::fs::copy(
+        real("flir-rjpeg-samples").join("DJI_XT2.jpg"),
+        dir.path().join("a.jpg"),
+    )?;
+    std::fs::copy(
+        real("flir-rjpeg-samples").join("DJI_XTR.jpg"),
+        dir.path().join("b.jpg"),
+    )?;
+    let files = orchard_camera::list_stills(dir.path().to_str().ok_or("path")?)?;
+    let names: Vec<_> = files
+        .iter()
+        .filter_map(|p| p.file_name()?.to_str())
+        .collect();
+    assert_eq!(names, ["b.jpg", "a.jpg"]);
+    for f in &files {
+        let full = orchard_camera::exif::read_still(f)?.record.captured_at;
+        assert_eq!(orchard_camera::exif::capture_time(f), full);
+        assert!(full.is_some());
+    }
+    Ok(())
+}
