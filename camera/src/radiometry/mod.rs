@@ -122,8 +122,9 @@ impl LinearScale {
 ///
 /// For FLIR stills, set at least `emissivity` and `object_distance_m`: files
 /// often carry E = 1.00 and a default distance (the Zenmuse XT2 sample here
-/// says 20 m), which reads a canopy (E ~ 0.95-0.98) about 1-3 deg C too cold
-/// in a warm scene. `atmospheric_temp_c` and `relative_humidity` matter over
+/// says 20 m). On that sample, E 1.00 -> 0.95 raises the mean reading by
+/// 0.5 deg C (scene ~31 deg C, reflected 22 deg C); the error grows with the
+/// gap between the object and the reflected temperature. `atmospheric_temp_c` and `relative_humidity` matter over
 /// long distances, `reflected_temp_c` (the sky's apparent temperature
 /// outdoors) for low emissivities.
 #[derive(Debug, Clone, Default)]
