@@ -111,13 +111,17 @@ fn destabilising_gains_give_an_unstable_verdict_without_nan() {
 #[test]
 fn relay_and_sweep_tuners_report_gains_and_metrics() {
     for method in ["relay", "sweep"] {
-        // The relay's gains may be judged unstable (exit 3): the report still prints.
         let out = util::run(&["gimbal", "tune", "--method", method, "--json"]);
-        assert!(
-            matches!(out.status.code(), Some(0) | Some(3)),
-            "{method}: {:?}",
-            out.status
-        );
+        // Issue 18: the relay tuner must give a stable loop on the default gimbal.
+        if method == "relay" {
+            assert_eq!(out.status.code(), Some(0), "{method}: {:?}", out.status);
+        } else {
+            assert!(
+                matches!(out.status.code(), Some(0) | Some(3)),
+                "{method}: {:?}",
+                out.status
+            );
+        }
         let v = json(&String::from_utf8_lossy(&out.stdout));
         let axes = v["tuning"]["axes"].as_array().expect("axes");
         assert_eq!(axes.len(), 3, "{method}");
@@ -126,9 +130,16 @@ fn relay_and_sweep_tuners_report_gains_and_metrics() {
                 a["gains"]["rate_kp"].as_f64().is_some_and(|x| x > 0.0),
                 "{method}: {a}"
             );
+            if method == "relay" {
+                assert!(num(&a["analysis"], "phase_margin_deg") >= 45.0, "{a}");
+                assert!(num(&a["analysis"], "gain_margin_db") >= 6.0, "{a}");
+            }
         }
         for k in KEYS {
             assert!(v["metrics"].get(k).is_some(), "{method}: {k}");
+        }
+        if method == "relay" {
+            assert_eq!(v["metrics"]["stable"], serde_json::Value::Bool(true));
         }
     }
 }
@@ -164,6 +175,55 @@ fn tracking_with_drift_estimation_beats_the_plain_servo() {
     let s = num(&v["servo"], "rms_offset_px");
     assert!(a < s, "adaptive {a} px vs servo {s} px");
     assert!(a < 2.0, "{a}");
+}
+
+/// A row whose canopy band sinks by 1.5 m over 15 s, filmed by a camera
+/// pitching +-3 deg at 0.4 Hz with the drone (issue 18): the frames' CSV.
+fn sinking_row_csv() -> String {
+    let (h_px, vfov_deg, standoff_m) = (512.0f64, 35.0f64, 6.1f64);
+    let f = h_px / 2.0 / (vfov_deg.to_radians() / 2.0).tan();
+    let mut s = String::from("t_s,canopy_row_px,camera_tilt_down_deg\n");
+    for k in 0..=450 {
+        let t = k as f64 / 30.0;
+        let height = 0.5 + 1.5 * t / 15.0;
+        let tilt = 3.0 * (2.0 * std::f64::consts::PI * 0.4 * t).sin();
+        let row = h_px / 2.0 + f * ((height / standoff_m).atan() - tilt.to_radians()).tan();
+        s.push_str(&format!("{t:.4},{row:.2},{tilt:.4}\n"));
+    }
+    s
+}
+
+#[test]
+fn tracking_from_frames_keeps_the_canopy_centred() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let frames = write_config(&dir, "frames.csv", &sinking_row_csv());
+    let series = dir.path().join("series.csv");
+    let v = json(&util::run_ok(&[
+        "gimbal",
+        "track",
+        "--frames",
+        &frames,
+        "--series",
+        &series.to_string_lossy(),
+        "--json",
+    ]));
+    let hold = num(&v["hold"], "rms_offset_px");
+    let servo = num(&v["servo"], "rms_offset_px");
+    let adaptive = num(&v["adaptive"], "rms_offset_px");
+    // Without tracking the band drifts with the canopy: f (atan(2/D) - atan(0.5/D)) px at the end.
+    let f = 256.0 / 17.5f64.to_radians().tan();
+    let end = f * ((2.0f64 / 6.1).atan() - (0.5f64 / 6.1).atan());
+    assert!(num(&v["hold"], "peak_offset_px") > 0.9 * end, "{v}");
+    assert!(servo < 0.2 * hold && adaptive < 0.2 * hold, "{v}");
+    let text = std::fs::read_to_string(&series).expect("series");
+    assert!(text.starts_with("t_s,hold_px,servo_px,adaptive_px"));
+    assert!(text.lines().count() > 1000);
+    // A bad file is one line naming the line.
+    let bad = write_config(&dir, "bad.csv", "t_s,canopy_row_px\n0,100\nx,1\n");
+    let out = util::run(&["gimbal", "track", "--frames", &bad]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("line 3"), "{err}");
 }
 
 #[test]

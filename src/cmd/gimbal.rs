@@ -8,7 +8,8 @@ use clap::{Subcommand, ValueEnum};
 use orchard_gimbal::config::{AXIS_NAMES, GimbalConfig};
 use orchard_gimbal::metrics::{self, EvalOptions, Report, STEP_DEG};
 use orchard_gimbal::plot;
-use orchard_gimbal::track::{TrackConfig, track};
+use orchard_gimbal::track::frames::FrameLog;
+use orchard_gimbal::track::{TrackConfig, track, track_frames};
 use orchard_gimbal::tune::{self, Method, RelayRule};
 
 use super::util::{print_json, progress_bar, write_atomic};
@@ -31,7 +32,8 @@ enum GimbalCommand {
     Simulate(SimulateArgs),
     /// Auto-tune every axis (relay, chirp sweep or ITAE optimisation) and evaluate the result.
     Tune(TuneArgs),
-    /// Tree tracking: image-derived pointing error with online drift estimation.
+    /// Tree tracking: image-derived pointing error with online drift estimation
+    /// (synthetic drone, or per-frame canopy measurements of a row video with --frames).
     Track(TrackArgs),
     /// Print the built-in default config (the study's camera and drone) as TOML.
     Config,
@@ -72,7 +74,7 @@ impl PlotFormat {
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
 enum MethodArg {
-    /// Relay feedback + PID rule (see --rule).
+    /// Relay feedback + PID rule (see --rule); every rule ends with a margin check.
     Relay,
     /// Chirp identification 1-150 Hz + loop shaping with automatic notches.
     Sweep,
@@ -84,6 +86,8 @@ enum MethodArg {
 
 #[derive(Clone, Copy, ValueEnum)]
 enum RuleArg {
+    /// Astrom-Hagglund phase/gain-margin design on the critical point's model.
+    Ah,
     /// Ziegler-Nichols.
     Zn,
     /// Tyreus-Luyben.
@@ -98,7 +102,7 @@ struct TuneArgs {
     #[arg(long, value_enum, default_value_t = MethodArg::Optimize)]
     method: MethodArg,
     /// PID rule of the relay method.
-    #[arg(long, value_enum, default_value_t = RuleArg::Tl)]
+    #[arg(long, value_enum, default_value_t = RuleArg::Ah)]
     rule: RuleArg,
     /// Print one JSON object on stdout.
     #[arg(long)]
@@ -143,6 +147,21 @@ struct TrackArgs {
     /// Seed of the drone drift and pixel noise.
     #[arg(long, default_value_t = 11)]
     seed: u64,
+    /// Per-frame canopy measurements of a row video (CSV `t_s,canopy_row_px[,camera_tilt_down_deg]`
+    /// or JSON, format in `orchard_gimbal::track::frames`): replayed through the gimbal
+    /// simulation with no tracking, the servo and the adaptive loop.
+    #[arg(long, value_name = "FILE")]
+    frames: Option<PathBuf>,
+    /// Image height of a CSV --frames file, px.
+    #[arg(long, default_value_t = 512.0)]
+    image_height_px: f64,
+    /// Vertical field of view of a CSV --frames file, deg.
+    #[arg(long, default_value_t = 35.0)]
+    vfov_deg: f64,
+    /// With --frames: write the band's offset from the image centre along the row
+    /// (CSV `t_s,hold_px,servo_px,adaptive_px`, 100 Hz) to this file.
+    #[arg(long, value_name = "FILE")]
+    series: Option<PathBuf>,
 }
 
 /// Runs `orchard gimbal`.
@@ -266,6 +285,7 @@ fn simulate(a: SimulateArgs) -> anyhow::Result<ExitCode> {
 fn run_tune(a: TuneArgs) -> anyhow::Result<ExitCode> {
     let cfg = load(a.config.as_deref())?;
     let rule = match a.rule {
+        RuleArg::Ah => RelayRule::AstromHagglund,
         RuleArg::Zn => RelayRule::ZieglerNichols,
         RuleArg::Tl => RelayRule::TyreusLuyben,
     };
@@ -392,6 +412,9 @@ fn run_track(a: TrackArgs) -> anyhow::Result<ExitCode> {
         seed: a.seed,
         ..TrackConfig::default()
     };
+    if let Some(path) = &a.frames {
+        return run_track_frames(&cfg, &tc, path, &a);
+    }
     let r = track(&cfg, &tc)?;
     if let Some(dir) = &a.plot {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -414,6 +437,61 @@ fn run_track(a: TrackArgs) -> anyhow::Result<ExitCode> {
         println!("improvement of the RMS offset: {:.0} %", r.improvement_pct);
     }
     let diverged = r.adaptive.diverged.as_ref().or(r.servo.diverged.as_ref());
+    if let Some(d) = diverged {
+        eprintln!("error: unstable: {d}");
+        return Ok(ExitCode::from(EXIT_UNSTABLE));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn run_track_frames(
+    cfg: &GimbalConfig,
+    tc: &TrackConfig,
+    path: &Path,
+    a: &TrackArgs,
+) -> anyhow::Result<ExitCode> {
+    let log = FrameLog::read(path, a.image_height_px, a.vfov_deg)
+        .with_context(|| path.display().to_string())?;
+    let r = track_frames(cfg, tc, &log)?;
+    if let Some(out) = &a.series {
+        let mut text = String::from("t_s,hold_px,servo_px,adaptive_px\n");
+        for ((h, s), ad) in r
+            .hold
+            .series
+            .iter()
+            .zip(&r.servo.series)
+            .zip(&r.adaptive.series)
+        {
+            text.push_str(&format!(
+                "{:.3},{:.3},{:.3},{:.3}\n",
+                h[0], h[3], s[3], ad[3]
+            ));
+        }
+        write_atomic(out, text.as_bytes())?;
+    }
+    if a.json {
+        print_json(&r)?;
+    } else {
+        println!(
+            "{} frames ({} with the canopy band), {:.1} s",
+            r.frames, r.frames_found, r.duration_s
+        );
+        for run in [&r.hold, &r.servo, &r.adaptive] {
+            println!(
+                "{:<9} canopy band offset from the image centre: RMS {:6.2} px, peak {:6.2} px",
+                format!("{:?}", run.strategy).to_lowercase(),
+                run.rms_offset_px,
+                run.peak_offset_px
+            );
+        }
+        println!(
+            "improvement of the RMS offset over no tracking: {:.0} %",
+            r.improvement_pct
+        );
+    }
+    let diverged = [&r.hold, &r.servo, &r.adaptive]
+        .into_iter()
+        .find_map(|x| x.diverged.as_ref());
     if let Some(d) = diverged {
         eprintln!("error: unstable: {d}");
         return Ok(ExitCode::from(EXIT_UNSTABLE));
