@@ -124,9 +124,10 @@ impl LinearScale {
 /// often carry E = 1.00 and a default distance (the Zenmuse XT2 sample here
 /// says 20 m). On that sample, E 1.00 -> 0.95 raises the mean reading by
 /// 0.5 deg C (scene ~31 deg C, reflected 22 deg C); the error grows with the
-/// gap between the object and the reflected temperature. `atmospheric_temp_c` and `relative_humidity` matter over
-/// long distances, `reflected_temp_c` (the sky's apparent temperature
-/// outdoors) for low emissivities.
+/// gap between the object and the reflected temperature.
+/// `atmospheric_temp_c` and `relative_humidity` matter over long distances,
+/// `reflected_temp_c` (the sky's apparent temperature outdoors) for low
+/// emissivities.
 #[derive(Debug, Clone, Default)]
 pub struct RadiometryOptions {
     /// Object emissivity (0, 1].
