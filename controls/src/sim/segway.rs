@@ -253,34 +253,27 @@ mod tests {
     }
 
     #[test]
-    fn explore() -> Result<(), crate::Error> {
+    fn only_the_printed_model_reproduces_the_printed_inner_gain() -> Result<(), crate::Error> {
         use nalgebra::DVector;
+        // (4.35) row 1 with Qci = diag(100, 0.1, 300, 0.1, 10, 0.01), R = I: the LQR on
+        // the printed (4.32) gives it; the models built from Table 4.1 do not (REPRODUCTION.md,
+        // "Which model each printed number belongs to").
+        let printed = [-7.07, -9.49, -14.64, -0.91, 2.24, 0.08];
         let q =
             DMatrix::from_diagonal(&DVector::from_vec(vec![100.0, 0.1, 300.0, 0.1, 10.0, 0.01]));
-        for m in [
-            SegwayModel::Printed,
-            SegwayModel::Table41,
-            SegwayModel::Table41NoShaftFriction,
-        ] {
+        let worst = |m: SegwayModel| -> Result<f64, crate::Error> {
             let (a, b) = SegwayParams::default().linearise(m);
-            eprintln!("{m:?} poles {:?}", crate::lqr::eigenvalues(&a)?);
             let sol = crate::lqr::lqr(&a, &b, &q, &DMatrix::identity(2, 2))?;
-            eprintln!(
-                "  K row0 {:?}",
-                sol.gain
-                    .row(0)
-                    .iter()
-                    .map(|v| (v * 100.0).round() / 100.0)
-                    .collect::<Vec<_>>()
-            );
-            eprintln!(
-                "  K row1 {:?}",
-                sol.gain
-                    .row(1)
-                    .iter()
-                    .map(|v| (v * 100.0).round() / 100.0)
-                    .collect::<Vec<_>>()
-            );
+            Ok(printed
+                .iter()
+                .enumerate()
+                .map(|(j, v)| (sol.gain[(0, j)] - v).abs())
+                .fold(0.0, f64::max))
+        };
+        assert!(worst(SegwayModel::Printed)? < 6e-3);
+        for m in [SegwayModel::Table41, SegwayModel::Table41NoShaftFriction] {
+            let w = worst(m)?;
+            assert!(w > 0.1, "{m:?} reproduces (4.35) to {w}");
         }
         Ok(())
     }

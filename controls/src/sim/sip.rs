@@ -154,6 +154,17 @@ pub struct SipConfig {
     /// [`Amplitude::UnitHeight`] applies the waveform the design assumes.
     #[serde(skip)]
     pub applied_amplitude: Amplitude,
+    /// Static over kinetic (Coulomb) friction of the cart, `F_s / F_c` (>= 1): a stuck
+    /// cart breaks away only when the force on it exceeds `F_s`. Default 1 (the
+    /// study's pure Coulomb model).
+    pub static_friction_ratio: f64,
+    /// Stribeck velocity \[m/s\]: the friction limit falls from `F_s` to `F_c` as
+    /// `F_c + (F_s - F_c) exp(-(v/v_s)^2)`. 0: friction is `F_s` only while stuck.
+    /// Default 0.
+    pub stribeck_velocity_m_s: f64,
+    /// Amplifier/motor dead zone \[V\]: commands below it give no force, larger ones
+    /// lose it (`u - dz sgn u`). Default 0.
+    pub dead_zone_v: f64,
     /// Record every inner tick's controller input (quantised encoder readings) and
     /// output (saturated voltage) in [`SipRun::io`], to replay them into another
     /// implementation of the controller (the embedded one). Default false.
@@ -192,6 +203,9 @@ impl Default for SipConfig {
             outer_r: OUTER_R,
             trace_decimation: 10,
             applied_amplitude: Amplitude::UnitArea,
+            static_friction_ratio: 1.0,
+            stribeck_velocity_m_s: 0.0,
+            dead_zone_v: 0.0,
             record_io: false,
         }
     }
@@ -252,6 +266,18 @@ fn check_config(cfg: &SipConfig) -> Result<(), Error> {
     if !(cfg.velocity_cutoff_rad_s > 0.0 && cfg.velocity_cutoff_rad_s.is_finite()) {
         return bad("velocity filter cutoff must be positive".into());
     }
+    if !(cfg.static_friction_ratio.is_finite() && cfg.static_friction_ratio >= 1.0) {
+        return bad(format!(
+            "static friction ratio must be >= 1, got {}",
+            cfg.static_friction_ratio
+        ));
+    }
+    if !(cfg.stribeck_velocity_m_s.is_finite() && cfg.stribeck_velocity_m_s >= 0.0) {
+        return bad("Stribeck velocity must be >= 0".into());
+    }
+    if !(cfg.dead_zone_v.is_finite() && cfg.dead_zone_v >= 0.0) {
+        return bad("dead zone must be >= 0".into());
+    }
     if cfg.params.mu < 0.0 || !cfg.params.mu.is_finite() {
         return bad(format!(
             "friction coefficient must be >= 0, got {}",
@@ -289,6 +315,10 @@ pub fn simulate(cfg: &SipConfig) -> Result<SipRun, Error> {
     let ticks_per_outer = (cfg.period_s * cfg.inner_rate_hz).round() as usize;
     let p = &cfg.params;
     let mut plant = PlantState::new([0.0, cfg.alpha0_rad, 0.0, 0.0]);
+    let stick = StickSlip {
+        static_ratio: cfg.static_friction_ratio,
+        stribeck_m_s: cfg.stribeck_velocity_m_s,
+    };
     let mut dx = FilteredDerivative::new(cfg.velocity_cutoff_rad_s, ts, 0.0);
     let mut da = FilteredDerivative::new(
         cfg.velocity_cutoff_rad_s,
@@ -332,12 +362,17 @@ pub fn simulate(cfg: &SipConfig) -> Result<SipRun, Error> {
                 None => 0.0,
             };
             let u = saturate(v + w, cfg.voltage_limit_v);
+            let u_motor = if u.abs() <= cfg.dead_zone_v {
+                0.0
+            } else {
+                u - cfg.dead_zone_v * u.signum()
+            };
             if let Some(io) = io.as_mut() {
                 io.measurements.push([xm, am]);
                 io.commands.push(u);
             }
             for _ in 0..cfg.plant_substeps {
-                plant.step(p, cfg.friction, u, h);
+                plant.step(p, cfg.friction, &stick, u_motor, h);
             }
             if plant.s[1].abs() > FALLEN_RAD || !plant.s.iter().all(|v| v.is_finite()) {
                 upright = false;
@@ -395,6 +430,32 @@ fn dot(a: &[f64; 4], b: &[f64; 4]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// Below this cart speed \[m/s\] the cart counts as stuck (the sticking impulse
+/// leaves the velocity at zero up to rounding).
+const STUCK_M_S: f64 = 1e-12;
+
+/// Stiction and Stribeck parameters of the cart friction.
+#[derive(Debug, Clone, Copy)]
+struct StickSlip {
+    static_ratio: f64,
+    stribeck_m_s: f64,
+}
+
+impl StickSlip {
+    /// The friction limit as a multiple of `F_c` at cart speed `v` (start of the step).
+    fn limit(&self, v: f64) -> f64 {
+        if self.static_ratio <= 1.0 {
+            1.0
+        } else if self.stribeck_m_s > 0.0 {
+            1.0 + (self.static_ratio - 1.0) * (-(v / self.stribeck_m_s).powi(2)).exp()
+        } else if v.abs() < STUCK_M_S {
+            self.static_ratio
+        } else {
+            1.0
+        }
+    }
+}
+
 /// The integrated plant state with the friction handling.
 #[derive(Debug, Clone, Copy)]
 struct PlantState {
@@ -410,7 +471,7 @@ impl PlantState {
     /// impulse over the step, chosen in `[−F_c h, F_c h]` so that the cart stops exactly
     /// when the friction can hold it (Moreau's time-stepping; no chattering, no
     /// regularisation stiffness).
-    fn step(&mut self, p: &SipParams, friction: FrictionModel, u: f64, h: f64) {
+    fn step(&mut self, p: &SipParams, friction: FrictionModel, stick: &StickSlip, u: f64, h: f64) {
         let viscous = match friction {
             FrictionModel::ViscousAsPrinted => p.coulomb_force_n(),
             _ => 0.0,
@@ -424,7 +485,7 @@ impl PlantState {
         let mut s: [f64; 4] =
             std::array::from_fn(|i| s0[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
         if friction == FrictionModel::Coulomb {
-            let fc = p.coulomb_force_n();
+            let fc = p.coulomb_force_n() * stick.limit(s0[2]);
             let cx = p.cart_compliance_per_kg(s[1]);
             let ca = p.pendulum_coupling_per_kg_m(s[1]);
             let v_free = s[2];
@@ -794,5 +855,49 @@ mod tests {
         )?;
         assert_eq!(strict.smallest_period_by_duty[0], None);
         Ok(())
+    }
+
+    #[test]
+    fn reduction_does_not_depend_on_the_friction_scale() -> Result<(), Error> {
+        // The limit cycle's amplitude scales with the Coulomb force (both loops are
+        // linear between sticking events), so the dual loop's *relative* reduction
+        // does not: REPRODUCTION.md, "What sets the size of the reduction".
+        let runs = simulate_many(&[0.06, CALIBRATED_MU, 0.2].map(|mu| SipConfig {
+            params: SipParams {
+                mu,
+                ..SipParams::default()
+            },
+            trace_decimation: 0,
+            ..SipConfig::default()
+        }))?;
+        let x0: Vec<f64> = runs.iter().map(|r| r.segments[0].x_abs_avg_mm).collect();
+        assert!(x0[0] < 0.5 * x0[1] && x0[2] > 1.4 * x0[1], "{x0:?}");
+        for r in &runs {
+            assert!(
+                (r.best_reduction_pct - runs[1].best_reduction_pct).abs() < 4.0,
+                "{} vs {}",
+                r.best_reduction_pct,
+                runs[1].best_reduction_pct
+            );
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn stiction_and_dead_zone_default_off_and_are_checked() {
+        let cfg = SipConfig::default();
+        assert_eq!(cfg.static_friction_ratio, 1.0);
+        assert_eq!(cfg.dead_zone_v, 0.0);
+        let bad = SipConfig {
+            static_friction_ratio: 0.5,
+            ..SipConfig::default()
+        };
+        assert!(simulate(&bad).is_err());
+        let stick = StickSlip {
+            static_ratio: 1.5,
+            stribeck_m_s: 0.01,
+        };
+        assert!((stick.limit(0.0) - 1.5).abs() < 1e-12);
+        assert!((stick.limit(0.01) - (1.0 + 0.5 / std::f64::consts::E)).abs() < 1e-12);
     }
 }
