@@ -63,7 +63,31 @@ pub struct RenderConfig {
     pub rgb: bool,
     /// Also render the clear (no spray) run. Default: yes.
     pub clear: bool,
+    /// Scene family ([`crate::family::NAMES`]). Default: `"orchard"`, the original model.
+    pub family: String,
+    /// Rows flown in one flight (ids `A`, `B`, ...), each its own seeded
+    /// scene; every second row is flown in the opposite direction
+    /// (serpentine). Default: 1.
+    pub rows: usize,
+    /// Kind of automatic gain control. Default: linear.
+    pub agc_kind: AgcKind,
 }
+
+/// The camera's kind of automatic gain control.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AgcKind {
+    /// A linear map between smoothed low and high percentiles (with a gamma).
+    #[default]
+    Linear,
+    /// Plateau histogram equalisation (FLIR's "information-based" mode): the
+    /// frame's temperature histogram, each bin clipped at a plateau of 2-5 %
+    /// of the pixels, mixed with 15 % of a linear ramp and integrated into
+    /// the grey map, smoothed in time like the linear kind.
+    Plateau,
+}
+
+/// The most rows [`render_flight`] renders in one flight.
+pub const MAX_ROWS: usize = 26;
 
 impl Default for RenderConfig {
     fn default() -> Self {
@@ -78,6 +102,9 @@ impl Default for RenderConfig {
             agc: Strength::Normal,
             rgb: false,
             clear: true,
+            family: crate::family::DEFAULT_FAMILY.to_string(),
+            rows: 1,
+            agc_kind: AgcKind::Linear,
         }
     }
 }
@@ -381,10 +408,22 @@ struct Agc {
     lo: Option<f64>,
     hi: f64,
     palette: Palette,
+    /// Plateau equalisation: the clip fraction and the smoothed grey map.
+    plateau: Option<(f64, Option<Vec<f64>>)>,
 }
 
+/// Bins of the plateau-equalisation histogram.
+const PLATEAU_BINS: usize = 256;
+/// Share of a linear ramp mixed into the equalised map.
+const PLATEAU_LINEAR_SHARE: f64 = 0.15;
+
 impl Agc {
-    fn new(strength: Strength, palette: Palette, rng: &mut ChaCha8Rng) -> (Agc, (f64, f64)) {
+    fn new(
+        strength: Strength,
+        kind: AgcKind,
+        palette: Palette,
+        rng: &mut ChaCha8Rng,
+    ) -> (Agc, (f64, f64)) {
         let (alpha, pct, gamma) = match strength {
             Strength::None => (0.0, (0.01, 0.99), 1.0),
             Strength::Normal => (
@@ -399,6 +438,11 @@ impl Agc {
             ),
         };
         let margin = rng.random_range(0.0..0.08);
+        // Drawn after the linear kind's numbers, so those never change.
+        let plateau = match kind {
+            AgcKind::Linear => None,
+            AgcKind::Plateau => Some((rng.random_range(0.02..0.05), None)),
+        };
         (
             Agc {
                 alpha,
@@ -407,6 +451,7 @@ impl Agc {
                 lo: None,
                 hi: 0.0,
                 palette,
+                plateau,
             },
             pct,
         )
@@ -429,6 +474,10 @@ impl Agc {
         let span = (self.hi - lo).max(0.5);
         let lo_m = lo - self.margin * span;
         let span_m = span * (1.0 + 2.0 * self.margin);
+        if self.plateau.is_some() {
+            self.map_plateau(temps, lo_m, span_m, out);
+            return;
+        }
         // The response curve through a table (powf per pixel is the slowest step otherwise).
         const STEPS: usize = 4096;
         let lut: Vec<u8> = (0..=STEPS)
@@ -446,6 +495,54 @@ impl Agc {
             let k = ((t - lo_m) * scale).clamp(0.0, STEPS as f32) as usize;
             *o = lut[k];
         }
+    }
+}
+
+impl Agc {
+    /// Plateau histogram equalisation over `lo_m .. lo_m + span_m`.
+    fn map_plateau(&mut self, temps: &[f32], lo_m: f64, span_m: f64, out: &mut [u8]) {
+        let Some((clip, smoothed)) = self.plateau.as_mut() else {
+            return;
+        };
+        let scale = PLATEAU_BINS as f64 / span_m;
+        let bin = |t: f32| ((f64::from(t) - lo_m) * scale).clamp(0.0, (PLATEAU_BINS - 1) as f64);
+        let mut hist = vec![0.0f64; PLATEAU_BINS];
+        for &t in temps.iter().step_by(3) {
+            hist[bin(t) as usize] += 1.0;
+        }
+        let total: f64 = hist.iter().sum();
+        let plateau = (total * *clip).max(1.0);
+        for h in &mut hist {
+            *h = h.min(plateau);
+        }
+        let clipped: f64 = hist.iter().sum::<f64>().max(1.0);
+        let mut cdf = vec![0.0f64; PLATEAU_BINS + 1];
+        for i in 0..PLATEAU_BINS {
+            cdf[i + 1] = cdf[i]
+                + (1.0 - PLATEAU_LINEAR_SHARE) * hist[i] / clipped
+                + PLATEAU_LINEAR_SHARE / PLATEAU_BINS as f64;
+        }
+        let map = match smoothed.take() {
+            None => cdf,
+            Some(mut prev) => {
+                for (p, c) in prev.iter_mut().zip(&cdf) {
+                    *p += self.alpha * (c - *p);
+                }
+                prev
+            }
+        };
+        for (o, &t) in out.iter_mut().zip(temps) {
+            let f = bin(t) * (PLATEAU_BINS as f64) / (PLATEAU_BINS - 1) as f64;
+            let i = (f as usize).min(PLATEAU_BINS - 1);
+            let a = f - i as f64;
+            let g = (map[i] + a * (map[i + 1] - map[i])).clamp(0.0, 1.0);
+            let v = (255.0 * g).round() as u8;
+            *o = match self.palette {
+                Palette::WhiteHot => v,
+                Palette::BlackHot => 255 - v,
+            };
+        }
+        *smoothed = Some(map);
     }
 }
 
@@ -490,16 +587,33 @@ fn file_name(row: &str, what: &str) -> String {
     format!("{row}-{what}.mp4")
 }
 
+/// The seed of row `k` of a flight: row 0 (`A`) keeps the flight's seed, so a
+/// one-row flight is exactly the single-row flight of that seed.
+pub fn row_seed(seed: u64, k: usize) -> u64 {
+    if k == 0 {
+        seed
+    } else {
+        noise::mix64(seed ^ ((k as u64) << 56) ^ 0x20E5)
+    }
+}
+
+/// The id of row `k` of a flight: `A`, `B`, ...
+fn row_id(k: usize) -> String {
+    char::from(b'A' + (k % MAX_ROWS) as u8).to_string()
+}
+
 /// Renders a flight of `scenario` for `seed` into `out_dir`: `flight.toml`,
-/// `A-clear.mp4` (unless disabled), `A-baseline.mp4`, `A-inspection.mp4`,
-/// `A-rgb.mp4` (when asked) and `truth.json`. The same seed and options give
-/// the same files.
+/// for every row `R` (`A`, `B`, ...) `R-clear.mp4` (unless disabled),
+/// `R-baseline.mp4`, `R-inspection.mp4`, `R-rgb.mp4` (when asked), then
+/// `truth.json`, and with a family other than `orchard` also `family.json`
+/// (what the family drew for each row: spray effect, wind, plume sizes,
+/// faults per nozzle). The same seed and options give the same files.
 ///
 /// `progress(done, total)` is called as frames are written.
 ///
 /// # Errors
-/// [`Error::InvalidOption`] for a bad length, standoff or speed,
-/// [`Error::Video`] for encoder failures, [`Error::Io`] for file errors.
+/// [`Error::InvalidOption`] for a bad length, standoff, speed, row count or
+/// family, [`Error::Video`] for encoder failures, [`Error::Io`] for file errors.
 pub fn render_flight(
     scenario: &Scenario,
     seed: u64,
@@ -524,11 +638,21 @@ pub fn render_flight(
             ),
         });
     }
-    let scene = Scene::new(scenario, seed, length_ft)?;
+    if !(1..=MAX_ROWS).contains(&config.rows) {
+        return Err(Error::InvalidOption {
+            message: format!(
+                "--rows must be between 1 and {MAX_ROWS}, got {}",
+                config.rows
+            ),
+        });
+    }
+    let family = crate::family::check_name(&config.family)?;
+    let scenes: Vec<Scene> = (0..config.rows)
+        .map(|k| Scene::with_family(scenario, row_seed(seed, k), length_ft, family))
+        .collect::<Result<_, _>>()?;
     std::fs::create_dir_all(out_dir)?;
     let cam = config.camera;
     let standoff = config.standoff_ft;
-    let row_id = "A";
 
     let mut runs: Vec<Run> = Vec::new();
     if config.clear {
@@ -536,124 +660,206 @@ pub fn render_flight(
     }
     runs.push(Run::Baseline);
     runs.push(Run::Inspection);
-    let tracks: Vec<(Run, Vec<FrameTruth>)> = runs
-        .iter()
-        .map(|&r| (r, camera_track(&scene, r, config)))
+    // Serpentine: every second row is flown the other way.
+    let directions: Vec<Direction> = (0..config.rows)
+        .map(|k| match (k % 2, config.direction) {
+            (0, d) => d,
+            (_, Direction::Forward) => Direction::Reverse,
+            (_, Direction::Reverse) => Direction::Forward,
+        })
         .collect();
-    let inspection_len = tracks
+    let tracks: Vec<Vec<(Run, Vec<FrameTruth>)>> = scenes
         .iter()
-        .find(|(r, _)| *r == Run::Inspection)
-        .map_or(0, |(_, t)| t.len()) as u64;
-    let total: u64 = tracks.iter().map(|(_, t)| t.len() as u64).sum::<u64>()
-        + if config.rgb { inspection_len } else { 0 };
+        .zip(&directions)
+        .map(|(scene, &direction)| {
+            let cfg = RenderConfig {
+                direction,
+                ..config.clone()
+            };
+            runs.iter()
+                .map(|&r| (r, camera_track(scene, r, &cfg)))
+                .collect()
+        })
+        .collect();
+    let total: u64 = tracks
+        .iter()
+        .map(|row| {
+            let inspection_len = row
+                .iter()
+                .find(|(r, _)| *r == Run::Inspection)
+                .map_or(0, |(_, t)| t.len()) as u64;
+            row.iter().map(|(_, t)| t.len() as u64).sum::<u64>()
+                + if config.rgb { inspection_len } else { 0 }
+        })
+        .sum();
     let fpn = fixed_pattern(&cam, seed);
     let texel = cam.ft_per_px(standoff) / TEXTURE_OVERSAMPLE;
     let mut done = 0u64;
     let mut files = Vec::new();
     progress(0, total);
 
-    for (run, track) in &tracks {
-        let name = file_name(row_id, run.as_str());
-        let bounds = Texture::bounds(&cam, standoff, &[track]);
-        let tex = Texture::build(bounds, texel, |x, y| scene.temperature_f(*run, x, y) as f32);
-        let mut agc_rng =
-            ChaCha8Rng::seed_from_u64(noise::mix64(seed ^ 0xA6C ^ (*run as u64) << 32));
-        let (mut agc, pct) = Agc::new(config.agc, config.palette, &mut agc_rng);
-        let mut writer =
-            Mp4Writer::create(&out_dir.join(&name), cam.width, cam.height, FrameKind::Grey)?;
-        let mut grey = vec![0u8; (cam.width * cam.height) as usize];
-        let render_chunk = |c: usize| -> Vec<(Vec<f32>, f32, f32)> {
-            let lo = c * CHUNK_FRAMES;
-            let hi = (lo + CHUNK_FRAMES).min(track.len());
-            track[lo..hi]
-                .par_iter()
-                .enumerate()
-                .map(|(k, f)| {
-                    let index = (lo + k) as u64;
-                    let noise_seed =
-                        noise::mix64(seed ^ noise::mix64(index ^ ((*run as u64) << 48)));
-                    render_temperature(&tex, &cam, standoff, f, &fpn, noise_seed, pct)
-                })
-                .collect()
-        };
-        let chunks = track.len().div_ceil(CHUNK_FRAMES);
-        let mut current = render_chunk(0);
-        for c in 0..chunks {
-            // Render the next chunk on the thread pool while this thread encodes.
-            let (next, written) = std::thread::scope(|sc| {
-                let handle = (c + 1 < chunks).then(|| sc.spawn(|| render_chunk(c + 1)));
-                let mut written = Ok(());
-                for (temps, lo, hi) in &current {
-                    agc.map(temps, *lo, *hi, &mut grey);
-                    if let Err(e) = writer.push(&grey) {
-                        written = Err(e);
-                        break;
+    for (k, scene) in scenes.iter().enumerate() {
+        let row = row_id(k);
+        let row_id = row.as_str();
+        let rseed = scene.seed;
+        for (run, track) in &tracks[k] {
+            let name = file_name(row_id, run.as_str());
+            let bounds = Texture::bounds(&cam, standoff, &[track]);
+            let tex = Texture::build(bounds, texel, |x, y| scene.temperature_f(*run, x, y) as f32);
+            let mut agc_rng =
+                ChaCha8Rng::seed_from_u64(noise::mix64(rseed ^ 0xA6C ^ (*run as u64) << 32));
+            let (mut agc, pct) =
+                Agc::new(config.agc, config.agc_kind, config.palette, &mut agc_rng);
+            let mut writer =
+                Mp4Writer::create(&out_dir.join(&name), cam.width, cam.height, FrameKind::Grey)?;
+            let mut grey = vec![0u8; (cam.width * cam.height) as usize];
+            let render_chunk = |c: usize| -> Vec<(Vec<f32>, f32, f32)> {
+                let lo = c * CHUNK_FRAMES;
+                let hi = (lo + CHUNK_FRAMES).min(track.len());
+                track[lo..hi]
+                    .par_iter()
+                    .enumerate()
+                    .map(|(k, f)| {
+                        let index = (lo + k) as u64;
+                        let noise_seed =
+                            noise::mix64(rseed ^ noise::mix64(index ^ ((*run as u64) << 48)));
+                        render_temperature(&tex, &cam, standoff, f, &fpn, noise_seed, pct)
+                    })
+                    .collect()
+            };
+            let chunks = track.len().div_ceil(CHUNK_FRAMES);
+            let mut current = render_chunk(0);
+            for c in 0..chunks {
+                // Render the next chunk on the thread pool while this thread encodes.
+                let (next, written) = std::thread::scope(|sc| {
+                    let handle = (c + 1 < chunks).then(|| sc.spawn(|| render_chunk(c + 1)));
+                    let mut written = Ok(());
+                    for (temps, lo, hi) in &current {
+                        agc.map(temps, *lo, *hi, &mut grey);
+                        if let Err(e) = writer.push(&grey) {
+                            written = Err(e);
+                            break;
+                        }
+                        done += 1;
+                        progress(done, total);
                     }
-                    done += 1;
-                    progress(done, total);
-                }
-                (handle.and_then(|h| h.join().ok()), written)
-            });
-            written?;
-            current = next.unwrap_or_default();
+                    (handle.and_then(|h| h.join().ok()), written)
+                });
+                written?;
+                current = next.unwrap_or_default();
+            }
+            writer.finish()?;
+            files.push(name);
         }
-        writer.finish()?;
-        files.push(name);
-    }
 
-    if config.rgb
-        && let Some((_, track)) = tracks.iter().find(|(r, _)| *r == Run::Inspection)
-    {
-        let name = file_name(row_id, "rgb");
-        let bounds = Texture::bounds(&cam, standoff, &[track]);
-        // The RGB texture is three planes packed as one f32 each (0..255).
-        let planes: Vec<Texture> = (0..3)
-            .map(|ch| {
-                Texture::build(bounds, texel, |x, y| {
-                    f32::from(colour(&scene, Run::Inspection, x, y)[ch])
+        if config.rgb
+            && let Some((_, track)) = tracks[k].iter().find(|(r, _)| *r == Run::Inspection)
+        {
+            let name = file_name(row_id, "rgb");
+            let bounds = Texture::bounds(&cam, standoff, &[track]);
+            // The RGB texture is three planes packed as one f32 each (0..255).
+            let planes: Vec<Texture> = (0..3)
+                .map(|ch| {
+                    Texture::build(bounds, texel, |x, y| {
+                        f32::from(colour(scene, Run::Inspection, x, y)[ch])
+                    })
                 })
-            })
-            .collect();
-        let mut writer =
-            Mp4Writer::create(&out_dir.join(&name), cam.width, cam.height, FrameKind::Rgb)?;
-        let (w, h) = (cam.width as usize, cam.height as usize);
-        for chunk in track.chunks(CHUNK_FRAMES) {
-            let rendered: Vec<Vec<u8>> = chunk
-                .par_iter()
-                .map(|f| {
-                    let mut px = vec![0u8; 3 * w * h];
-                    if let Some(hinv) = cam.pixel_to_canopy(f, standoff) {
-                        for j in 0..h {
-                            for i in 0..w {
-                                if let Some((x, y)) = camera::apply(&hinv, i as f64, j as f64) {
-                                    for (ch, p) in planes.iter().enumerate() {
-                                        px[3 * (j * w + i) + ch] =
-                                            p.sample(x, y).round().clamp(0.0, 255.0) as u8;
+                .collect();
+            let mut writer =
+                Mp4Writer::create(&out_dir.join(&name), cam.width, cam.height, FrameKind::Rgb)?;
+            let (w, h) = (cam.width as usize, cam.height as usize);
+            for chunk in track.chunks(CHUNK_FRAMES) {
+                let rendered: Vec<Vec<u8>> = chunk
+                    .par_iter()
+                    .map(|f| {
+                        let mut px = vec![0u8; 3 * w * h];
+                        if let Some(hinv) = cam.pixel_to_canopy(f, standoff) {
+                            for j in 0..h {
+                                for i in 0..w {
+                                    if let Some((x, y)) = camera::apply(&hinv, i as f64, j as f64) {
+                                        for (ch, p) in planes.iter().enumerate() {
+                                            px[3 * (j * w + i) + ch] =
+                                                p.sample(x, y).round().clamp(0.0, 255.0) as u8;
+                                        }
                                     }
                                 }
                             }
                         }
-                    }
-                    px
-                })
-                .collect();
-            for px in &rendered {
-                writer.push(px)?;
-                done += 1;
-                progress(done, total);
+                        px
+                    })
+                    .collect();
+                for px in &rendered {
+                    writer.push(px)?;
+                    done += 1;
+                    progress(done, total);
+                }
             }
+            writer.finish()?;
+            files.push(name);
         }
-        writer.finish()?;
-        files.push(name);
     }
 
     // Manifest and truth.
-    let track_of = |r: Run| tracks.iter().find(|(x, _)| *x == r).map(|(_, t)| t.clone());
-    let inspection = track_of(Run::Inspection).unwrap_or_default();
-    let baseline = track_of(Run::Baseline).unwrap_or_default();
-    let start_ft = inspection.first().map_or(0.0, |f| f.row_ft);
-    let cond = scene.conditions(Run::Inspection);
-    let g = &scene.geometry;
+    let track_of = |k: usize, r: Run| {
+        tracks[k]
+            .iter()
+            .find(|(x, _)| *x == r)
+            .map(|(_, t)| t.clone())
+    };
+    let cond = scenes[0].conditions(Run::Inspection);
+    let mut row_specs = Vec::new();
+    let mut truth_rows = Vec::new();
+    for (k, scene) in scenes.iter().enumerate() {
+        let row = row_id(k);
+        let row_id = row.as_str();
+        let inspection = track_of(k, Run::Inspection).unwrap_or_default();
+        let baseline = track_of(k, Run::Baseline).unwrap_or_default();
+        let start_ft = inspection.first().map_or(0.0, |f| f.row_ft);
+        let g = &scene.geometry;
+        row_specs.push(RowSpec {
+            id: row_id.to_string(),
+            emitter: scene.emitter_kind,
+            baseline: file_name(row_id, "baseline").into(),
+            inspection: file_name(row_id, "inspection").into(),
+            clear: config.clear.then(|| file_name(row_id, "clear").into()),
+            rgb: config.rgb.then(|| file_name(row_id, "rgb").into()),
+            standoff_ft: standoff,
+            start_ft,
+            direction: directions[k],
+            emitters: Emitters::Layout(Layout {
+                first_ft: g.first_ft,
+                spacing_ft: g.spacing_ft,
+                count: scene.emitters.len(),
+                prefix: row_id.to_string(),
+            }),
+        });
+        let run_truth = |r: Run, frames: Vec<FrameTruth>| RunTruth {
+            video: Some(file_name(row_id, r.as_str())),
+            frames,
+        };
+        truth_rows.push(TruthRow {
+            id: row_id.to_string(),
+            emitter: scene.emitter_kind,
+            standoff_ft: standoff,
+            emitters: scene
+                .emitters
+                .iter()
+                .map(|e| TruthEmitter {
+                    id: format!("{row_id}{}", e.id.trim_start_matches('A')),
+                    position_ft: e.position_ft,
+                    status: e.status,
+                    zone: e.zone,
+                    score: None,
+                    flow_fraction: Some(e.flow_fraction),
+                })
+                .collect(),
+            runs: Runs {
+                clear: track_of(k, Run::Clear).map(|t| run_truth(Run::Clear, t)),
+                baseline: run_truth(Run::Baseline, baseline),
+                inspection: run_truth(Run::Inspection, inspection),
+            },
+        });
+    }
     let manifest = Manifest {
         camera: Camera {
             model: Some(format!("flir-vue-pro-r-{}", cam.width)),
@@ -664,56 +870,16 @@ pub fn render_flight(
             air_temp_f: (cond.air_temp_f * 10.0).round() / 10.0,
             water_temp_f: (cond.water_temp_f * 10.0).round() / 10.0,
         }),
-        rows: vec![RowSpec {
-            id: row_id.to_string(),
-            emitter: scene.emitter_kind,
-            baseline: file_name(row_id, "baseline").into(),
-            inspection: file_name(row_id, "inspection").into(),
-            clear: config.clear.then(|| file_name(row_id, "clear").into()),
-            rgb: config.rgb.then(|| file_name(row_id, "rgb").into()),
-            standoff_ft: standoff,
-            start_ft,
-            direction: config.direction,
-            emitters: Emitters::Layout(Layout {
-                first_ft: g.first_ft,
-                spacing_ft: g.spacing_ft,
-                count: scene.emitters.len(),
-                prefix: row_id.to_string(),
-            }),
-        }],
-    };
-    let run_truth = |r: Run, frames: Vec<FrameTruth>| RunTruth {
-        video: Some(file_name(row_id, r.as_str())),
-        frames,
+        rows: row_specs,
     };
     let truth = Truth {
         tool: format!("orchard {}", env!("CARGO_PKG_VERSION")),
-        scenario: scene.scenario.clone(),
+        scenario: scenes[0].scenario.clone(),
+        family: (family != crate::family::DEFAULT_FAMILY).then(|| family.to_string()),
         seed,
-        spray_polarity: scene.spray_polarity(),
-        rows: vec![TruthRow {
-            id: row_id.to_string(),
-            emitter: scene.emitter_kind,
-            standoff_ft: standoff,
-            emitters: scene
-                .emitters
-                .iter()
-                .map(|e| TruthEmitter {
-                    id: e.id.clone(),
-                    position_ft: e.position_ft,
-                    status: e.status,
-                    zone: e.zone,
-                    score: None,
-                    flow_fraction: Some(e.flow_fraction),
-                })
-                .collect(),
-            runs: Runs {
-                clear: track_of(Run::Clear).map(|t| run_truth(Run::Clear, t)),
-                baseline: run_truth(Run::Baseline, baseline),
-                inspection: run_truth(Run::Inspection, inspection.clone()),
-            },
-        }],
-        frames: inspection,
+        spray_polarity: scenes[0].spray_polarity(),
+        frames: truth_rows[0].runs.inspection.frames.clone(),
+        rows: truth_rows,
     };
     let manifest_text = manifest.to_toml_string()?;
     std::fs::write(out_dir.join("flight.toml"), manifest_text)?;
@@ -723,6 +889,33 @@ pub fn render_flight(
     std::fs::write(out_dir.join("truth.json"), truth_text)?;
     files.push("flight.toml".to_string());
     files.push("truth.json".to_string());
+    if family != crate::family::DEFAULT_FAMILY {
+        let rows: Vec<serde_json::Value> = scenes
+            .iter()
+            .enumerate()
+            .filter_map(|(k, sc)| {
+                let r = sc.family_report()?;
+                let mut v = serde_json::to_value(r).ok()?;
+                if let Some(o) = v.as_object_mut() {
+                    o.insert("row".into(), row_id(k).into());
+                    o.insert("row_seed".into(), sc.seed.into());
+                }
+                Some(v)
+            })
+            .collect();
+        let doc = serde_json::json!({
+            "family": family,
+            "scenario": scenario.name,
+            "seed": seed,
+            "pixel_noise_f": crate::family::pixel_noise_f(),
+            "rows": rows,
+        });
+        let text = serde_json::to_string_pretty(&doc).map_err(|e| Error::Serialize {
+            message: e.to_string(),
+        })?;
+        std::fs::write(out_dir.join("family.json"), text)?;
+        files.push("family.json".to_string());
+    }
     Ok(RenderSummary {
         manifest,
         truth,

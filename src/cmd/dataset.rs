@@ -7,8 +7,9 @@ use anyhow::Context;
 use clap::ValueEnum;
 use orchard_datasets::camera::CameraModel;
 use orchard_datasets::formats::{Direction, Palette};
+use orchard_datasets::render::AgcKind;
 use orchard_datasets::scenario::Scenario;
-use orchard_datasets::{RenderConfig, Strength, render_flight};
+use orchard_datasets::{RenderConfig, Strength, family, render_flight};
 
 use super::util;
 
@@ -51,6 +52,14 @@ impl From<StrengthArg> for Strength {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+enum AgcKindArg {
+    /// Linear between smoothed percentiles.
+    Linear,
+    /// Plateau histogram equalisation.
+    Plateau,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 enum ResolutionArg {
     #[value(name = "336x256")]
     R336,
@@ -87,6 +96,15 @@ struct RenderArgs {
     /// Automatic gain control: none (fixed mapping), normal, strong (fast, clipping).
     #[arg(long, value_enum, default_value = "normal")]
     agc: StrengthArg,
+    /// Kind of automatic gain control: linear percentiles or plateau histogram equalisation.
+    #[arg(long, value_enum, default_value = "linear")]
+    agc_kind: AgcKindArg,
+    /// Scene family: orchard (the original model), trellis, drift (see datasets/README.md).
+    #[arg(long, default_value = "orchard")]
+    family: String,
+    /// Rows in the flight (A, B, ...); every second row is flown the other way.
+    #[arg(long, default_value_t = 1)]
+    rows: usize,
     /// Also write the visible-light video of the inspection pass (A-rgb.mp4).
     #[arg(long)]
     rgb: bool,
@@ -115,6 +133,11 @@ pub fn run(args: DatasetArgs) -> anyhow::Result<ExitCode> {
                     s.name, s.default_length_ft, s.description
                 );
             }
+            println!(
+                "scene families (--family): {} (default {})",
+                family::NAMES.join(", "),
+                family::DEFAULT_FAMILY
+            );
             Ok(ExitCode::SUCCESS)
         }
     }
@@ -143,6 +166,12 @@ fn render(a: RenderArgs) -> anyhow::Result<ExitCode> {
         agc: a.agc.into(),
         rgb: a.rgb,
         clear: !a.no_clear,
+        family: family::check_name(&a.family)?.to_string(),
+        rows: a.rows,
+        agc_kind: match a.agc_kind {
+            AgcKindArg::Linear => AgcKind::Linear,
+            AgcKindArg::Plateau => AgcKind::Plateau,
+        },
     };
     let bar = util::progress_bar(0, scenario.name);
     let summary = render_flight(&scenario, a.seed, &a.out, &config, &|done, total| {
@@ -151,10 +180,11 @@ fn render(a: RenderArgs) -> anyhow::Result<ExitCode> {
     })
     .with_context(|| format!("rendering {} into {}", scenario.name, a.out.display()))?;
     bar.finish_and_clear();
-    let row = &summary.truth.rows[0];
-    let faults: Vec<String> = row
-        .emitters
+    let rows = &summary.truth.rows;
+    let row = &rows[0];
+    let faults: Vec<String> = rows
         .iter()
+        .flat_map(|r| r.emitters.iter())
         .filter(|e| e.zone.is_some())
         .map(|e| {
             format!(
@@ -172,17 +202,19 @@ fn render(a: RenderArgs) -> anyhow::Result<ExitCode> {
             "out": a.out,
             "scenario": scenario.name,
             "seed": a.seed,
+            "family": config.family,
+            "rows": rows.len(),
             "files": summary.files,
             "frames": summary.frames_written,
             "inspection_frames": row.runs.inspection.frames.len(),
-            "emitters": row.emitters.len(),
+            "emitters": rows.iter().map(|r| r.emitters.len()).sum::<usize>(),
             "faults": faults,
         }))?;
     } else {
         println!(
             "{}: {} emitters, faults: {}; {} frames in {} videos; wrote {}",
             scenario.name,
-            row.emitters.len(),
+            rows.iter().map(|r| r.emitters.len()).sum::<usize>(),
             if faults.is_empty() {
                 "none".to_string()
             } else {
