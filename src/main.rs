@@ -3,7 +3,8 @@
 //! This binary is thin: it parses flags, calls the library crates, prints
 //! results and draws progress bars. Every subcommand family lives in its own
 //! file under `src/cmd/`. Errors are printed on one line to stderr and give a
-//! non-zero exit code; `orchard batch` exits 2 when any flight failed.
+//! non-zero exit code: 1 for usage and setup errors, 2 when a run completed
+//! but some rows or flights failed (see `EXIT_CODES`).
 
 use std::process::ExitCode;
 
@@ -15,7 +16,8 @@ mod cmd;
 /// flight planning and gimbal tuning, and the sample-and-hold control theory
 /// the camera work grew out of.
 #[derive(Parser)]
-#[command(name = "orchard", version, about, long_about = None, propagate_version = true)]
+#[command(name = "orchard", version, about, long_about = None, propagate_version = true,
+    after_help = EXIT_CODES)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -35,9 +37,9 @@ enum Command {
     /// Inspect every row of a flight manifest and write the fault report.
     #[cfg(feature = "vision")]
     Inspect(cmd::inspect::InspectArgs),
-    /// Inspect many flights; failures are reported and the rest go on (exit 2 if any failed).
+    /// Inspect many flights, or one shard of them; resumable; `batch merge DIR` combines shards (exit 2 if any failed).
     #[cfg(feature = "vision")]
-    Batch(cmd::inspect::BatchArgs),
+    Batch(cmd::batch::BatchArgs),
     /// Score a fault report against a dataset's ground truth.
     #[cfg(feature = "vision")]
     Eval(cmd::inspect::EvalArgs),
@@ -81,7 +83,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         #[cfg(feature = "vision")]
         Command::Inspect(a) => cmd::inspect::run_inspect(a),
         #[cfg(feature = "vision")]
-        Command::Batch(a) => cmd::inspect::run_batch(a),
+        Command::Batch(a) => cmd::batch::run(a),
         #[cfg(feature = "vision")]
         Command::Eval(a) => cmd::inspect::run_eval(a),
         #[cfg(feature = "controls")]
@@ -105,8 +107,29 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     }
 }
 
+/// The exit codes, for `--help`.
+const EXIT_CODES: &str = "\
+Exit status:
+  0  success
+  1  error: usage (a bad flag or argument), bad input, I/O, setup
+  2  completed, but some rows or flights failed or are missing (inspect, batch, batch merge)";
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    // clap exits 2 on a usage error; here 2 means "some rows or flights failed",
+    // so usage errors exit 1 and help/version requests 0.
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(err) => {
+            use clap::error::ErrorKind;
+            // `print` writes help/version to stdout and errors to stderr.
+            let _ = err.print();
+            return match err.kind() {
+                ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => ExitCode::SUCCESS,
+                _ => ExitCode::FAILURE,
+            };
+        }
+    };
+    cmd::util::install_signal_handlers();
     match run(cli) {
         Ok(code) => code,
         Err(err) => {

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use orchard_pipeline::panorama::Panorama;
-use orchard_pipeline::synth::{Scene, SweepConfig, sweep_video};
+use orchard_datasets::synth::{Scene, SweepConfig, sweep_video};
 
 use crate::util;
 
@@ -17,7 +17,7 @@ fn sweep(dir: &Path, name: &str, frames: usize) -> std::path::PathBuf {
         seed: 4,
         ..SweepConfig::default()
     };
-    sweep_video(&scene, &cfg, &path, 30.0).expect("sweep renders");
+    sweep_video(&scene, &cfg, &path).expect("sweep renders");
     path
 }
 

@@ -12,6 +12,15 @@ mod stitch;
 // Fault reports (`orchard inspect|batch|eval|demo`).
 #[cfg(feature = "vision")]
 mod inspect;
+// Scene families: seed sweep of short rows (`orchard dataset render --family`).
+#[cfg(feature = "vision")]
+mod families;
+// Golden reports and mosaics that pin the product (`REGENERATE=1` rewrites them).
+#[cfg(feature = "vision")]
+mod golden;
+// Batch at scale: shards, resume, merge, SIGKILL safety (`orchard batch`).
+#[cfg(feature = "vision")]
+mod batch;
 // Sample-and-hold theory and identification (`orchard shi|sysid`).
 #[cfg(feature = "controls")]
 mod shi;

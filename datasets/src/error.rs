@@ -76,4 +76,7 @@ pub enum Error {
     /// Reading or writing a file failed.
     #[error(transparent)]
     Io(#[from] std::io::Error),
+    /// An interchange file (manifest, report, truth) was invalid or could not be read or written.
+    #[error(transparent)]
+    Format(#[from] orchard_formats::Error),
 }

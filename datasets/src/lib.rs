@@ -9,14 +9,19 @@
 //! - [`formats`]: the manifest, report and truth files.
 
 pub mod camera;
-pub mod emitters;
 pub mod error;
+pub mod eval;
+pub mod family;
 pub use error::Error;
-pub mod formats;
+/// The interchange formats (re-exported from `orchard-formats`).
+pub use orchard_formats as formats;
+/// The emitter geometry (re-exported from `orchard-formats`).
+pub use orchard_formats::emitters;
 mod noise;
 pub mod render;
 pub mod scenario;
 pub mod scene;
+pub mod synth;
 pub mod video;
 
 pub use render::{RenderConfig, RenderSummary, Strength, render_flight};

@@ -271,7 +271,7 @@ impl Scenario {
                 status,
                 zone,
                 flow_fraction: match status {
-                    Status::Ok => 1.0,
+                    Status::Ok | Status::Inconclusive => 1.0,
                     Status::Plug => 0.0,
                     Status::PartialPlug => {
                         rng.random_range(PARTIAL_PLUG_FLOW.0..PARTIAL_PLUG_FLOW.1)

@@ -28,11 +28,14 @@
 //!   narrow jet at water temperature that soaks a spot where it lands, while
 //!   the other nozzles of its manifold lose some pressure.
 
+use std::sync::Arc;
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::Error;
 use crate::emitters::{self, Band, Geometry, SprayForm};
+use crate::family::{self, Family, FamilyReport};
 use crate::formats::{EmitterKind, SprayPolarity, Status, Zone};
 use crate::noise;
 use crate::scenario::{FaultSpec, Scenario};
@@ -191,6 +194,8 @@ pub struct Scene {
     first_tree_index: i64,
     faults: Vec<FaultSpec>,
     tex_seed: u64,
+    /// The scene family's model; `None`: the original (`orchard`) model below.
+    family: Option<Arc<dyn Family>>,
 }
 
 fn smoothstep01(t: f64) -> f64 {
@@ -324,11 +329,60 @@ impl Scene {
             first_tree_index,
             faults,
             tex_seed: noise::mix64(seed ^ 0x5CE9E),
+            family: None,
         })
+    }
+
+    /// Builds the scene of `scenario` for `seed` under scene family `family`
+    /// (see [`crate::family`]; `"orchard"` is [`Scene::new`]).
+    ///
+    /// ```
+    /// use orchard_datasets::scenario::Scenario;
+    /// use orchard_datasets::scene::{Run, Scene};
+    /// let s = Scenario::by_name("hadar-hot")?;
+    /// let scene = Scene::with_family(&s, 3, 24.0, "trellis")?;
+    /// assert_eq!(scene.family_name(), "trellis");
+    /// assert!(scene.family_report().is_some());
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As [`Scene::new`], and [`Error::InvalidOption`] for an unknown family.
+    pub fn with_family(
+        scenario: &Scenario,
+        seed: u64,
+        length_ft: f64,
+        family: &str,
+    ) -> Result<Scene, Error> {
+        let name = family::check_name(family)?;
+        let mut scene = Scene::new(scenario, seed, length_ft)?;
+        family::apply(name, &mut scene, scenario)?;
+        Ok(scene)
+    }
+
+    /// Attaches (or, with `None`, detaches) a family model.
+    pub(crate) fn set_family(&mut self, model: Option<Arc<dyn Family>>) {
+        self.family = model;
+    }
+
+    /// The scene family's name (`"orchard"` for the original model).
+    pub fn family_name(&self) -> &'static str {
+        self.family
+            .as_ref()
+            .map_or(family::DEFAULT_FAMILY, |f| f.name())
+    }
+
+    /// What the scene family drew (spray effect, wind, faults per nozzle);
+    /// `None` for the original model.
+    pub fn family_report(&self) -> Option<FamilyReport> {
+        self.family.as_ref().map(|f| f.report())
     }
 
     /// The true spray polarity: cooling when the water is colder than the canopy.
     pub fn spray_polarity(&self) -> SprayPolarity {
+        if let Some(f) = &self.family {
+            return f.spray_polarity();
+        }
         let c = self.conditions[Run::Inspection.index()];
         if c.water_temp_f < c.air_temp_f {
             SprayPolarity::Cooling
@@ -392,6 +446,9 @@ impl Scene {
 
     /// The temperature, material and wetness of a canopy-plane point in `run`.
     pub fn sample(&self, run: Run, x: f64, y: f64) -> Sample {
+        if let Some(f) = &self.family {
+            return f.sample(self, run, x, y);
+        }
         let c = self.conditions[run.index()];
         let air = c.air_temp_f;
         let hot = self.sunny;
@@ -615,7 +672,8 @@ impl Scene {
         };
         let nz = self.geometry.nozzles[nozzle].zone;
         match e.status {
-            Status::Ok => (1.0, false),
+            // Truth is never inconclusive; an inconclusive truth entry renders as working.
+            Status::Ok | Status::Inconclusive => (1.0, false),
             Status::Plug | Status::PartialPlug => {
                 if zone == Zone::Whole || zone == nz {
                     (e.flow_fraction, false)

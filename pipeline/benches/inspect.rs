@@ -13,8 +13,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use orchard_datasets::eval::evaluate;
 use orchard_datasets::formats::Manifest;
-use orchard_pipeline::eval::evaluate;
 use orchard_pipeline::inspect::{InspectConfig, inspect_manifest};
 use orchard_pipeline::video::count_frames;
 

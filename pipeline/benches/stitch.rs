@@ -22,8 +22,8 @@ use std::time::Instant;
 use opencv::core::{Mat, Vector};
 use opencv::prelude::*;
 use opencv::{imgproc, stitching};
+use orchard_datasets::synth::{Scene, SweepConfig, fit_offset_scale, sweep_video};
 use orchard_pipeline::stitch::{StitchConfig, StitchResult, no_progress, stitch_video};
-use orchard_pipeline::synth::{Scene, SweepConfig, fit_offset_scale, sweep_video};
 use orchard_pipeline::video::{FrameReader, count_frames};
 
 type BoxResult<T> = Result<T, Box<dyn std::error::Error>>;
@@ -49,7 +49,7 @@ fn builtin_video(dir: &Path) -> BoxResult<(PathBuf, Vec<f64>)> {
     let cfg = SweepConfig::strong(SWEEP_FRAMES, 2026);
     let scene_w = (SWEEP_FRAMES as f64 * cfg.speed_px * 1.3) as usize + cfg.frame_w + 64;
     let scene = Scene::canopy(scene_w, 300, 99);
-    let truth = sweep_video(&scene, &cfg, &video, 30.0)?;
+    let truth = sweep_video(&scene, &cfg, &video)?;
     let xs: Vec<f64> = truth.corner_px.iter().map(|c| c[0]).collect();
     std::fs::write(&truth_path, serde_json::to_string(&xs)?)?;
     Ok((video, xs))

@@ -81,8 +81,8 @@ mod tests {
     use super::*;
 
     fn texture(x: f64, y: f64) -> f32 {
-        (crate::synth::value_noise(x, y, 3.0, 1) + 0.7 * crate::synth::value_noise(x, y, 9.0, 2))
-            as f32
+        (orchard_datasets::synth::value_noise(x, y, 3.0, 1)
+            + 0.7 * orchard_datasets::synth::value_noise(x, y, 9.0, 2)) as f32
     }
 
     #[test]

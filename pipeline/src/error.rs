@@ -95,7 +95,7 @@ pub enum Error {
     // ---- classification, reports, inspect ----
     /// The flight manifest, truth or report file could not be read or is invalid.
     #[error("{0}")]
-    Format(orchard_datasets::Error),
+    Format(orchard_formats::Error),
     /// The panoramas handed to the classifier do not fit together.
     #[error("row {row}: {message}")]
     BadPanoramas {
@@ -128,6 +128,14 @@ pub enum Error {
         /// The I/O error.
         source: std::io::Error,
     },
+    /// The output folder cannot take the outputs (checked before any work).
+    #[error("--out {}: {message}", path.display())]
+    OutputFolder {
+        /// The folder.
+        path: std::path::PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
     /// `orchard batch` was given a folder without any `*.toml` manifest.
     #[error("{}: no flight manifest (*.toml) found", path.display())]
     NoManifest {
@@ -138,4 +146,40 @@ pub enum Error {
     /// Reading or writing a file failed.
     #[error(transparent)]
     Io(#[from] std::io::Error),
+
+    // ---- batch (sharding, resume, merge) ----
+    /// A `--shard I/N` that is not `0 <= I < N`.
+    #[error("invalid shard {spec:?}: {reason}")]
+    InvalidShard {
+        /// The shard as given.
+        spec: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// `orchard batch merge` on a folder where no batch ran (no `plan.json`).
+    #[error("{}: no batch plan; run `orchard batch INPUTS... --out DIR` (or its shards) first", path.display())]
+    NoPlan {
+        /// The plan file that is missing.
+        path: std::path::PathBuf,
+    },
+    /// A batch file (plan, status) is not valid.
+    #[error("{}: {message}", path.display())]
+    Batch {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Test support: the sweep renderer (`orchard_datasets::synth`, a
+/// dev-dependency) reports its own errors.
+#[cfg(test)]
+impl From<orchard_datasets::Error> for Error {
+    fn from(e: orchard_datasets::Error) -> Self {
+        Error::InvalidConfig {
+            name: "test sweep",
+            reason: e.to_string(),
+        }
+    }
 }

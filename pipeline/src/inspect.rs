@@ -18,7 +18,7 @@
 use std::path::Path;
 
 use ndarray::Array2;
-use orchard_datasets::formats::{Manifest, Report, ReportRow, RowSpec, SprayPolarity};
+use orchard_formats::{Manifest, Report, ReportRow, RowSpec, SprayPolarity};
 
 use crate::Error;
 use crate::classify::{
@@ -263,7 +263,7 @@ fn prepare_row(
 fn row_input<'a>(
     manifest: &'a Manifest,
     row: &'a RowSpec,
-    emitters: &'a [orchard_datasets::formats::EmitterSpec],
+    emitters: &'a [orchard_formats::EmitterSpec],
     p: &'a Prepared,
 ) -> RowInput<'a> {
     RowInput {
@@ -280,12 +280,7 @@ fn row_input<'a>(
 }
 
 fn failed_row(id: &str, reason: String) -> ReportRow {
-    ReportRow {
-        id: id.to_string(),
-        panorama: None,
-        emitters: Vec::new(),
-        warnings: vec![reason],
-    }
+    ReportRow::failed(id, reason)
 }
 
 /// Inspects every row of the manifest at `manifest_path`.
@@ -329,10 +324,10 @@ pub fn inspect_manifest(
             if est.polarity != w.expected_polarity() {
                 flight_warnings.push(format!(
                     "the videos show a {} spray but [weather] (air {} F, water {} F) implies {}; using the videos",
-                    crate::eval::polarity_name(est.polarity),
+                    est.polarity.as_str(),
                     w.air_temp_f,
                     w.water_temp_f,
-                    crate::eval::polarity_name(w.expected_polarity())
+                    w.expected_polarity().as_str()
                 ));
             }
             est.polarity
@@ -345,8 +340,8 @@ pub fn inspect_manifest(
         if r.polarity != polarity {
             flight_warnings.push(format!(
                 "one row looks {} while the flight looks {}",
-                crate::eval::polarity_name(r.polarity),
-                crate::eval::polarity_name(polarity)
+                r.polarity.as_str(),
+                polarity.as_str()
             ));
         }
     }
@@ -406,6 +401,10 @@ pub fn inspect_manifest(
                     )),
                     emitters: c.emitters,
                     warnings,
+                    verdict: c.verdict,
+                    verdict_reason: c.verdict_reason,
+                    start: None,
+                    end: None,
                 });
                 images.push(Some(img));
             }
@@ -423,6 +422,8 @@ pub fn inspect_manifest(
             .unwrap_or_default(),
         spray_polarity: polarity,
         rows,
+        flown_at: None,
+        weather: manifest.weather,
     };
     Ok(InspectOutput {
         report,
@@ -432,17 +433,23 @@ pub fn inspect_manifest(
 }
 
 /// Inspects a flight and writes `report.json`, `report.csv`, `report.html` and
-/// the row PNGs into `out_dir`.
+/// the row PNGs into `out_dir`, as one set ([`crate::outdir`]: checked before
+/// any work, written to a hidden sibling and renamed into place).
 ///
 /// # Errors
-/// As [`inspect_manifest`], and [`Error::File`]/[`Error::Image`] when writing fails.
+/// [`Error::OutputFolder`] when `out_dir` cannot take the outputs; as
+/// [`inspect_manifest`]; [`Error::File`]/[`Error::Image`] when writing fails.
 pub fn inspect_to_dir(
     manifest_path: &Path,
     out_dir: &Path,
     cfg: &InspectConfig,
     progress: InspectProgress<'_>,
 ) -> Result<Report, Error> {
+    crate::outdir::check_out_dir(out_dir)?;
     let out = inspect_manifest(manifest_path, cfg, progress)?;
+    // Everything goes to a hidden staging folder that is renamed into place at the end.
+    let staging = crate::outdir::Staging::new(out_dir)?;
+    let out_dir = staging.path();
     write_report(out_dir, &out.report, &out.images)?;
     // The classifier's evidence next to each row's images, for diagnosis.
     for (row, f) in out.report.rows.iter().zip(&out.features) {
@@ -458,5 +465,6 @@ pub fn inspect_to_dir(
             .join("features.json");
         crate::report::write_atomic(&path, format!("{text}\n").as_bytes())?;
     }
+    staging.publish()?;
     Ok(out.report)
 }

@@ -4,18 +4,20 @@
 pub mod error;
 pub use error::Error;
 
-// ---- frame extraction, stitching, registration (issue 3) ----
+// ---- frame extraction, stitching, registration ----
 mod correlate;
 pub mod geometry;
 pub mod panorama;
 pub mod preprocess;
 pub mod register;
 pub mod stitch;
-pub mod synth;
 pub mod video;
 
-// ---- classification, reports, inspect/batch/eval (issue 4) ----
+// ---- classification, reports, inspect ----
 pub mod classify;
-pub mod eval;
 pub mod inspect;
+pub mod outdir;
 pub mod report;
+
+// ---- many flights: shards, resume, merge ----
+pub mod batch;

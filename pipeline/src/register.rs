@@ -736,7 +736,7 @@ mod tests {
     use super::*;
 
     fn scene(x: f64, y: f64) -> f32 {
-        use crate::synth::value_noise;
+        use orchard_datasets::synth::value_noise;
         let t = value_noise(x, y, 4.0, 1)
             + 0.8 * value_noise(x, y, 11.0, 2)
             + 0.6 * value_noise(x, y, 37.0, 3);

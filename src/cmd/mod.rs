@@ -1,6 +1,8 @@
 //! One module per subcommand family. Each exposes clap `Args` structs and
 //! `run*` functions returning `anyhow::Result<ExitCode>`.
 
+#[cfg(feature = "vision")]
+pub mod batch;
 #[cfg(feature = "camera")]
 pub mod camera;
 #[cfg(feature = "vision")]
@@ -17,9 +19,9 @@ pub mod segway;
 pub mod shi;
 #[cfg(feature = "controls")]
 pub mod sip;
-#[cfg(feature = "controls")]
-pub mod sysid;
 #[cfg(feature = "vision")]
 pub mod stitch;
+#[cfg(feature = "controls")]
+pub mod sysid;
 
 pub mod util;

@@ -18,21 +18,37 @@ pub fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder,
-/// then a rename, so a reader never sees a half-written file.
+/// then a rename, so a reader never sees a half-written file
+/// ([`orchard_formats::write_atomic`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
+    orchard_formats::write_atomic(path, bytes)?;
     Ok(())
+}
+
+/// Makes the process behave as a Unix filter and never leave half-written output:
+/// a closed stdout (`orchard ... | head`) ends the program quietly (SIGPIPE back
+/// to its default action; Rust ignores it, which would turn every later print
+/// into a panic), and SIGINT/SIGTERM remove the hidden staging folders of
+/// unfinished output sets before exiting with 130.
+pub fn install_signal_handlers() {
+    #[cfg(unix)]
+    #[allow(unsafe_code)]
+    // SAFETY: `signal` with SIG_DFL installs no Rust code as a handler; it is
+    // called once, at start-up, before any thread is spawned.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+    #[cfg(feature = "vision")]
+    let cleanup = orchard_pipeline::outdir::remove_all_staging;
+    #[cfg(not(feature = "vision"))]
+    let cleanup = || {};
+    // A second handler cannot be installed only if one is already there; then
+    // the default action (exit) applies, and staging folders stay hidden.
+    let _ = ctrlc::set_handler(move || {
+        cleanup();
+        eprintln!("interrupted: unfinished outputs removed");
+        std::process::exit(130);
+    });
 }
 
 /// A progress bar over `len` items with a message; hidden when stderr is not a terminal

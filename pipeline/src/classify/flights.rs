@@ -4,7 +4,7 @@
 //!
 //! `ORCHARD_FLIGHTS` lists flight folders (whitespace separated); each goes
 //! through [`crate::inspect::inspect_manifest`] (what `orchard inspect`
-//! runs), is scored with [`crate::eval::evaluate`], and the figures are
+//! runs), is scored with [`orchard_datasets::eval::evaluate`], and the figures are
 //! printed per scenario and pooled. Every row of a flight without a clear run
 //! must carry the "no clear run" warning. For tuning, `ORCHARD_CACHED=1`
 //! stitches and registers each flight once (cached as `cache-*.tif` next to
@@ -14,15 +14,15 @@
 use std::path::Path;
 
 use ndarray::Array2;
-use orchard_datasets::formats::{Manifest, Report, ReportRow, Truth};
+use orchard_formats::{Manifest, Report, ReportRow, Truth};
 
 use super::*;
-use crate::eval::{Evaluation, evaluate};
 use crate::geometry::RowGeometry;
 use crate::inspect::to_array;
 use crate::panorama::Panorama;
 use crate::register::{RegisterConfig, register};
 use crate::stitch::{StitchConfig, stitch_video};
+use orchard_datasets::eval::{Evaluation, evaluate};
 
 /// Registered (inspection, baseline, clear) panoramas and the row geometry of
 /// the flight's first row, from the cache or stitched and registered now.
@@ -149,10 +149,11 @@ pub(crate) fn evaluate_flight(dir: &Path, drop_clear: bool) -> Result<(Evaluatio
                     }
                     (
                         ReportRow {
-                            id: row.id.clone(),
-                            panorama: None,
                             emitters: c.emitters,
                             warnings: c.warnings,
+                            verdict: c.verdict,
+                            verdict_reason: c.verdict_reason,
+                            ..ReportRow::failed(&row.id, String::new())
                         },
                         polarity,
                     )
@@ -167,17 +168,14 @@ pub(crate) fn evaluate_flight(dir: &Path, drop_clear: bool) -> Result<(Evaluatio
         manifest: "flight.toml".into(),
         spray_polarity: polarity,
         rows: vec![rows],
+        flown_at: None,
+        weather: None,
     };
     Ok((evaluate(&truth, &report), report))
 }
 
 fn failed(id: &str, e: Error) -> ReportRow {
-    ReportRow {
-        id: id.to_string(),
-        panorama: None,
-        emitters: Vec::new(),
-        warnings: vec![e.to_string()],
-    }
+    ReportRow::failed(id, e.to_string())
 }
 
 /// The flight in `dir` through [`crate::inspect::inspect_manifest`] (the

@@ -48,8 +48,8 @@ mod filters;
 mod noclear;
 
 use ndarray::{Array2, ArrayView2, Zip};
-use orchard_datasets::formats::{
-    EmitterKind, EmitterReport, EmitterSpec, Palette, SprayPolarity, Status, Zone,
+use orchard_formats::{
+    EmitterKind, EmitterReport, EmitterSpec, Palette, SprayPolarity, Status, Verdict, Zone,
 };
 
 use crate::Error;
@@ -118,6 +118,31 @@ const SPOT_LOWEST_FT: f64 = 0.7;
 const GUSHER_NOISE_FACTOR: f64 = 1.8;
 /// The canopy band's effect must exceed the anchor fit's noise this many times.
 const MIN_BAND_SNR: f64 = 0.5;
+
+// ---- abstention (what the evidence must show before a call is made) ----
+
+/// A row whose baseline canopy effect is below this many widths of its own
+/// pixel noise (the robust spread of the never-wet sky/ground anchor fit) is not
+/// judgeable: a zone's remaining-effect ratio is then dominated by texture and
+/// noise. Set between the weakest spray that must be judged (the targets ask
+/// for calls at 1x the pixel noise) and the weakest one that produced false
+/// calls on another renderer's flights (0.4x).
+const MIN_JUDGEABLE_SNR: f64 = 0.7;
+/// A fault call (plug or partial plug) is made only when its remaining-effect
+/// ratio lies at least this many row-noise widths below a working emitter's
+/// ratio of 1 (the row noise is the robust spread, 1.4826 x MAD, of every
+/// zone's ratio on the row): 2.33 is the one-sided 1 % point of a normal
+/// distribution, so a working zone is called faulty by noise alone in about
+/// one case in a hundred. Nearer calls are `inconclusive`.
+const CONCLUSIVE_Z: f64 = 2.33;
+/// A row is not judgeable when even a full plug (ratio at the plug threshold)
+/// would be less than [`CONCLUSIVE_Z`] row-noise widths from a working emitter.
+/// An emitter whose canopy cell is covered by every run on less than this
+/// fraction of its pixels is `inconclusive` (the videos did not film it).
+const MIN_CELL_COVERAGE: f64 = 0.6;
+/// A sprayed canopy band shorter than this cannot hold the emitter zones (a
+/// wrong `standoff_ft` or a wrong scale): the row is not judgeable, feet.
+const MIN_JUDGEABLE_BAND_FT: f64 = 3.5;
 /// A zone whose baseline effect is below this fraction of the row's typical
 /// effect has too little sprayed canopy to judge.
 const MIN_ZONE_EFFECT: f64 = 0.3;
@@ -232,6 +257,14 @@ pub struct RowClassification {
     pub warnings: Vec<String>,
     /// Panorama rows of the top and bottom of the sprayed canopy band.
     pub canopy_band_px: (f64, f64),
+    /// Whether the row could be judged; a not-judgeable row has only
+    /// `inconclusive` emitters.
+    pub verdict: Verdict,
+    /// Why the row is not judgeable, and what to do.
+    pub verdict_reason: Option<String>,
+    /// Robust spread (1.4826 x MAD) of the zones' remaining-effect ratios: the
+    /// row's own noise in the units the plug thresholds are stated in.
+    pub ratio_noise: f64,
 }
 
 /// The normalised spray effects of a row, shared by polarity and classification.
@@ -243,6 +276,8 @@ pub struct RowEffects {
     d_inspection: Array2<f32>,
     /// Robust noise of the baseline's anchor fit, grey units.
     noise_baseline: f64,
+    /// The baseline's canopy effect in units of `noise_baseline` (the row's spray SNR).
+    pub snr: f64,
     /// Clear grey -> baseline grey (slope, intercept).
     map_baseline: (f32, f32),
     /// Clear grey -> inspection grey (slope, intercept).
@@ -458,6 +493,7 @@ pub fn row_effects(input: &RowInput<'_>) -> Result<RowEffects, Error> {
         map_inspection: map_i,
         d_inspection: d_i,
         noise_baseline: noise_b,
+        snr,
         polarity: PolarityEstimate {
             polarity,
             confidence,
@@ -527,6 +563,7 @@ fn row_effects_without_clear(input: &RowInput<'_>) -> Result<RowEffects, Error> 
         d_baseline: d_b,
         d_inspection: d_i,
         noise_baseline: noise,
+        snr,
         map_baseline: (1.0, 0.0),
         map_inspection: map_i,
         polarity: PolarityEstimate {
@@ -694,6 +731,20 @@ pub fn classify_row(
         ));
     }
     let row_of = |h_ft: f64| band.y(h_ft).clamp(0.0, (h - 1) as f64);
+    let mut not_judgeable: Option<String> = None;
+    if effects.snr < MIN_JUDGEABLE_SNR {
+        not_judgeable = Some(format!(
+            "the spray barely shows on this row (baseline effect {:.1} x the video's noise, \
+             at least {MIN_JUDGEABLE_SNR} needed): fly again on a hotter, drier afternoon \
+             (a larger air-water temperature difference)",
+            effects.snr
+        ));
+    } else if band_ft < MIN_JUDGEABLE_BAND_FT {
+        not_judgeable = Some(format!(
+            "the sprayed canopy band is only {band_ft:.1} ft tall, too short to hold the \
+             emitter zones: check standoff_ft and the camera's hfov_deg"
+        ));
+    }
 
     // ---- emitter positions: match the baseline's along-row wetting pattern ----
     let (y_lo, y_hi) = (band.top_px as usize, (band.bottom_px as usize).min(h));
@@ -891,6 +942,44 @@ pub fn classify_row(
         })
         .collect();
 
+    // ---- the row's own noise in ratio units, and whether a plug could show ----
+    let all_ratios: Vec<f64> = remaining.iter().flatten().flatten().copied().collect();
+    let ratio_noise = filters::mad_sigma(&all_ratios).unwrap_or(f64::NAN);
+    if not_judgeable.is_none()
+        && ratio_noise.is_finite()
+        && (1.0 - cfg.plug_max_remaining) < CONCLUSIVE_Z * ratio_noise
+    {
+        not_judgeable = Some(format!(
+            "the spray effect varies too much along this row to tell a plugged emitter from a \
+             working one (spread of the remaining effect {ratio_noise:.2}): fly again on a \
+             hotter, drier afternoon, with the camera square to the row"
+        ));
+    }
+    // Fraction of each emitter's canopy cell that every run covers.
+    let coverage: Vec<f64> = xs
+        .iter()
+        .map(|&xc| {
+            let (xa, xb) = ((xc - core).floor(), (xc + core).ceil());
+            let total = ((xb - xa).max(0.0) as usize) * y_hi.saturating_sub(y_lo);
+            if total == 0 {
+                return 0.0;
+            }
+            let (xa, xb) = (xa.max(0.0) as usize, (xb.max(0.0) as usize).min(w));
+            let mut n = 0usize;
+            for y in y_lo..y_hi {
+                for x in xa..xb {
+                    if input.inspection[(y, x)].is_finite()
+                        && input.baseline[(y, x)].is_finite()
+                        && input.clear.is_none_or(|c| c[(y, x)].is_finite())
+                    {
+                        n += 1;
+                    }
+                }
+            }
+            n as f64 / total as f64
+        })
+        .collect();
+
     // ---- extra-water (gusher) map and the difference image ----
     let nb_map = eb.mapv(|v| v / k_b as f32);
     let ni_map = ei.mapv(|v| v / k_i as f32);
@@ -966,8 +1055,21 @@ pub fn classify_row(
     let mut marks = Vec::new();
     for (u, (e, f)) in input.emitters.iter().zip(&features).enumerate() {
         let xc = f.x_px;
-        let (status, zone, score) = decide(f, spot_owner[u], spot_threshold, geo, cfg);
-        let score = if effects.is_fallback() {
+        let decision = decide(f, spot_owner[u], spot_threshold, geo, cfg);
+        let decision = abstain(
+            decision,
+            f,
+            coverage[u],
+            ratio_noise,
+            not_judgeable.is_some(),
+        );
+        let Decision {
+            status,
+            zone,
+            score,
+            reason,
+        } = decision;
+        let score = if effects.is_fallback() && status != Status::Inconclusive {
             0.5 + (score - 0.5) * FALLBACK_SCORE_SCALE
         } else {
             score
@@ -982,7 +1084,7 @@ pub fn classify_row(
             }
         };
         let (y0, y1) = zone_rows(zone);
-        if status != Status::Ok {
+        if status.is_fault() {
             marks.push(ZoneMark {
                 emitter: u,
                 x0: xc - core,
@@ -998,15 +1100,20 @@ pub fn classify_row(
             zone,
             score,
             panorama_px: Some([input.x0_px + e.position_ft / fpp, 0.5 * (y0 + y1)]),
+            reason,
+            lat_deg: None,
+            lon_deg: None,
         });
-        if remaining[upper_idx][u].is_none()
-            && lower_idx.is_none_or(|li| remaining[li][u].is_none())
-        {
-            warnings.push(format!(
-                "{}: too little sprayed canopy in the baseline to judge this emitter",
-                e.id
-            ));
-        }
+    }
+    let n_inconclusive = reports
+        .iter()
+        .filter(|r| r.status == Status::Inconclusive)
+        .count();
+    if not_judgeable.is_none() && n_inconclusive > 0 {
+        warnings.push(format!(
+            "{n_inconclusive} of {} emitters could not be judged (see each one's reason)",
+            reports.len()
+        ));
     }
     Ok(RowClassification {
         emitters: reports,
@@ -1015,7 +1122,89 @@ pub fn classify_row(
         marks,
         warnings,
         canopy_band_px: (band.top_px, band.bottom_px),
+        verdict: if not_judgeable.is_some() {
+            Verdict::NotJudgeable
+        } else {
+            Verdict::Judged
+        },
+        verdict_reason: not_judgeable,
+        ratio_noise,
     })
+}
+
+/// A call on one emitter: its status, the zone, how likely the call is right,
+/// and why (always given for `inconclusive`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decision {
+    /// The status.
+    pub status: Status,
+    /// The fault zone (`None` when ok or inconclusive).
+    pub zone: Option<Zone>,
+    /// 0..1, how sure the classifier is of `status`.
+    pub score: f64,
+    /// Why, when that needs saying.
+    pub reason: Option<String>,
+}
+
+impl Decision {
+    fn inconclusive(reason: String) -> Self {
+        Self {
+            status: Status::Inconclusive,
+            zone: None,
+            score: 0.5,
+            reason: Some(reason),
+        }
+    }
+}
+
+/// Turns a call the evidence does not support into `inconclusive`: a row that
+/// cannot be judged, an emitter the videos did not film (coverage under
+/// [`MIN_CELL_COVERAGE`]), one without sprayed canopy in the baseline, and a
+/// plug or partial-plug call whose remaining effect is within
+/// [`CONCLUSIVE_Z`] row-noise widths of a working emitter's.
+fn abstain(
+    d: Decision,
+    f: &EmitterFeatures,
+    coverage: f64,
+    ratio_noise: f64,
+    row_not_judgeable: bool,
+) -> Decision {
+    if row_not_judgeable {
+        return Decision::inconclusive("the row's spray cannot be judged (see the row)".into());
+    }
+    if coverage < MIN_CELL_COVERAGE {
+        return Decision::inconclusive(format!(
+            "the videos cover only {:.0} % of this emitter's canopy (outside the filmed stretch, \
+             or a run misses it)",
+            coverage * 100.0
+        ));
+    }
+    if f.remaining_upper.is_none() && f.remaining_lower.is_none() && d.status != Status::Gusher {
+        return Decision::inconclusive(
+            "too little sprayed canopy in the baseline around this emitter to judge it".into(),
+        );
+    }
+    if matches!(d.status, Status::Plug | Status::PartialPlug) && ratio_noise.is_finite() {
+        let r = match d.zone {
+            Some(Zone::Upper) => f.remaining_upper,
+            Some(Zone::Lower) => f.remaining_lower,
+            _ => match (f.remaining_upper, f.remaining_lower) {
+                (Some(u), Some(l)) => Some(0.5 * (u + l)),
+                (a, b) => a.or(b),
+            },
+        };
+        if let Some(r) = r {
+            let z = (1.0 - r) / ratio_noise.max(1e-9);
+            if z < CONCLUSIVE_Z {
+                return Decision::inconclusive(format!(
+                    "{:.0} % of the baseline spray remains, only {z:.1} noise widths below a \
+                     working emitter (at least {CONCLUSIVE_Z} needed): check it by eye",
+                    r * 100.0
+                ));
+            }
+        }
+    }
+    d
 }
 
 /// The extra-water map searched for gushers when the row has no clear run.
@@ -1202,6 +1391,22 @@ fn realign(
 
 /// Status, zone and score of one emitter from its features.
 fn decide(
+    f: &EmitterFeatures,
+    owns_spot: bool,
+    spot_threshold: f64,
+    geo: ZoneGeometry,
+    cfg: &ClassifierConfig,
+) -> Decision {
+    let (status, zone, score) = decide_tuple(f, owns_spot, spot_threshold, geo, cfg);
+    Decision {
+        status,
+        zone,
+        score,
+        reason: None,
+    }
+}
+
+fn decide_tuple(
     f: &EmitterFeatures,
     owns_spot: bool,
     spot_threshold: f64,

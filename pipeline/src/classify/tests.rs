@@ -4,9 +4,10 @@
 
 use super::*;
 use ndarray::Array2;
-use orchard_datasets::formats::{EmitterSpec, Palette};
 use orchard_datasets::scenario::Scenario;
 use orchard_datasets::scene::{Run, Scene};
+use orchard_formats::Verdict;
+use orchard_formats::{EmitterSpec, Palette};
 use rayon::prelude::*;
 
 /// A small deterministic generator (splitmix64) so the tests need no RNG crate.
@@ -154,9 +155,34 @@ pub(crate) fn classify_sim_with(
     Ok((fx, c))
 }
 
+/// Wrong conclusive calls; an `inconclusive` emitter is not a mistake but
+/// counts against the abstention budget: the rendered flights here show their
+/// spray well above the pixel noise, where at most 5 % of the emitters may be
+/// inconclusive (issue 12's target), so more than that is reported as a mistake too.
 fn mistakes(sim: &Sim, c: &RowClassification) -> Vec<String> {
     let mut out = Vec::new();
+    let n_inconclusive = c
+        .emitters
+        .iter()
+        .filter(|r| r.status == Status::Inconclusive)
+        .count();
+    if n_inconclusive * 20 > c.emitters.len() {
+        out.push(format!(
+            "{n_inconclusive} of {} emitters inconclusive (verdict {:?}: {:?}; {:?})",
+            c.emitters.len(),
+            c.verdict,
+            c.verdict_reason,
+            c.emitters
+                .iter()
+                .filter(|r| r.status == Status::Inconclusive)
+                .map(|r| format!("{}: {}", r.id, r.reason.as_deref().unwrap_or("")))
+                .collect::<Vec<_>>()
+        ));
+    }
     for ((t, r), f) in sim.scene.emitters.iter().zip(&c.emitters).zip(&c.features) {
+        if r.status == Status::Inconclusive {
+            continue;
+        }
         if t.status != r.status || t.zone != r.zone {
             out.push(format!(
                 "{}: truth {:?}/{:?} got {:?}/{:?} ({f:?})",
@@ -400,4 +426,151 @@ fn without_clear_run_an_unsprayed_baseline_is_refused() {
     });
     let err = result.expect_err("an unsprayed baseline must not classify");
     assert!(err.to_string().contains("no clear run"), "{err}");
+}
+
+// ---- abstention ----
+
+fn inconclusive_ids(c: &RowClassification) -> Vec<&str> {
+    c.emitters
+        .iter()
+        .filter(|r| r.status == Status::Inconclusive)
+        .map(|r| r.id.as_str())
+        .collect()
+}
+
+/// Emitters the inspection video never filmed (the pass ended early) are
+/// `inconclusive` with a reason that says so, never `ok`; the filmed ones are
+/// still called right.
+#[test]
+fn unfilmed_emitters_are_inconclusive_not_ok() -> Result<(), Error> {
+    let mut sim = simulate("hadar-hot", 51, 60.0, Palette::WhiteHot);
+    // The inspection stops at 40 ft: every column past it is uncovered.
+    let cut = (sim.x0_px + 40.0 / FT_PER_PX) as usize;
+    sim.inspection
+        .slice_mut(ndarray::s![.., cut..])
+        .fill(f32::NAN);
+    let (_, c) = classify_sim(&sim, Palette::WhiteHot)?;
+    assert_eq!(c.verdict, Verdict::Judged);
+    for (t, r) in sim.scene.emitters.iter().zip(&c.emitters) {
+        if t.position_ft > 42.0 {
+            assert_eq!(
+                r.status,
+                Status::Inconclusive,
+                "{} at {} ft",
+                t.id,
+                t.position_ft
+            );
+            assert!(
+                r.reason.as_deref().is_some_and(|w| w.contains("cover")),
+                "{r:?}"
+            );
+        }
+        if t.position_ft < 37.0 {
+            assert_ne!(
+                r.status,
+                Status::Inconclusive,
+                "{} at {} ft: {r:?}",
+                t.id,
+                t.position_ft
+            );
+            assert_eq!((r.status, r.zone), (t.status, t.zone), "{}", t.id);
+        }
+    }
+    Ok(())
+}
+
+/// Adds zero-mean noise of `k` times each panorama's own spread of values.
+fn bury_in_noise(a: &mut Array2<f32>, k: f64, seed: u64) {
+    let v: Vec<f64> = a
+        .iter()
+        .filter(|v| v.is_finite())
+        .map(|&v| f64::from(v))
+        .collect();
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
+    let mut rng = Rng64(seed);
+    a.mapv_inplace(|x| x + (k * sd * rng.normal()) as f32);
+}
+
+/// A spray buried in noise (every panorama's pixel noise several times the
+/// whole scene's contrast): the row is `not_judgeable`, with advice, and makes
+/// no fault call at all, though the flight has faults.
+#[test]
+fn a_spray_the_video_cannot_show_is_not_judged() -> Result<(), Error> {
+    let mut sim = simulate("hadar-hot", 52, 60.0, Palette::WhiteHot);
+    assert!(sim.scene.emitters.iter().any(|e| e.status != Status::Ok));
+    bury_in_noise(&mut sim.inspection, 4.0, 1);
+    bury_in_noise(&mut sim.baseline, 4.0, 2);
+    bury_in_noise(&mut sim.clear, 4.0, 3);
+    let input = RowInput {
+        id: "A",
+        kind: sim.scene.emitter_kind,
+        emitters: &sim.emitters,
+        inspection: sim.inspection.view(),
+        baseline: sim.baseline.view(),
+        clear: Some(sim.clear.view()),
+        ft_per_px: FT_PER_PX,
+        x0_px: sim.x0_px,
+        palette: Palette::WhiteHot,
+    };
+    // Either the row is refused outright (no canopy band at all) or it is
+    // classified as not judgeable; it must never make fault calls.
+    let fx = row_effects(&input)?;
+    match classify_row(
+        &input,
+        &fx,
+        fx.polarity.polarity,
+        &ClassifierConfig::default(),
+    ) {
+        Err(e) => assert!(e.to_string().contains("no spray effect"), "{e}"),
+        Ok(c) => {
+            assert_eq!(c.verdict, Verdict::NotJudgeable, "{:?}", c.warnings);
+            assert!(
+                c.verdict_reason
+                    .as_deref()
+                    .is_some_and(|r| r.contains("fly again")),
+                "{:?}",
+                c.verdict_reason
+            );
+            assert_eq!(inconclusive_ids(&c).len(), c.emitters.len());
+            assert!(c.marks.is_empty());
+        }
+    }
+    Ok(())
+}
+
+/// The abstention rule itself: a plug call close to a working emitter's ratio
+/// (in units of the row's ratio noise) becomes inconclusive; a clear one stays.
+#[test]
+fn weak_fault_calls_abstain_by_the_row_noise() {
+    let f = |u: f64| EmitterFeatures {
+        x_px: 0.0,
+        remaining_upper: Some(u),
+        remaining_lower: Some(1.0),
+        excess_peak: 0.0,
+        excess_height_ft: 5.0,
+    };
+    let call = |_r: f64| Decision {
+        status: Status::PartialPlug,
+        zone: Some(Zone::Upper),
+        score: 0.9,
+        reason: None,
+    };
+    // Noise 0.05: a ratio of 0.7 is 6 widths below 1 -> kept.
+    let d = abstain(call(0.7), &f(0.7), 1.0, 0.05, false);
+    assert_eq!(d.status, Status::PartialPlug);
+    // Noise 0.2: the same ratio is 1.5 widths below 1 -> inconclusive.
+    let d = abstain(call(0.7), &f(0.7), 1.0, 0.2, false);
+    assert_eq!(d.status, Status::Inconclusive);
+    assert!(
+        d.reason
+            .as_deref()
+            .is_some_and(|r| r.contains("noise widths"))
+    );
+    // Thin coverage wins over everything else.
+    let d = abstain(call(0.1), &f(0.1), 0.3, 0.05, false);
+    assert!(
+        d.reason.as_deref().is_some_and(|r| r.contains("30 %")),
+        "{d:?}"
+    );
 }

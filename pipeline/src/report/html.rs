@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 
 use base64::Engine as _;
-use orchard_datasets::formats::{Report, ReportRow, SprayPolarity, Status, Zone};
+use orchard_formats::{Report, ReportRow, SprayPolarity, Status, Verdict, Zone};
 
 use super::RowImages;
 use super::png::{Rgba, difference_rgba, downsample, grey_rgba, png_bytes};
@@ -58,6 +58,18 @@ td.num { text-align:right; font-variant-numeric: tabular-nums; }
 .sw { display:inline-block; width:12px; height:12px; vertical-align:-1px; margin-right:4px; border-radius:2px; }
 svg text { font-family: system-ui, sans-serif; }
 details { margin:14px 0; } summary { cursor:pointer; color:var(--muted); }
+.tag.inconclusive { background:#6d6d6d; }
+@media (max-width: 640px) {
+  main { padding: 8px 10px 30px; }
+  header { padding: 14px 12px; }
+  table, thead, tbody, tr, td { display:block; width:100%; }
+  thead { display:none; }
+  tr { border-bottom:2px solid var(--line); padding:4px 0; }
+  td { border:none; padding:3px 10px; }
+  td[data-label]::before { content: attr(data-label) ": "; color:var(--muted); font-size:12px; }
+  td.num { text-align:left; }
+  .card { min-width: 0; flex: 1 1 40%; }
+}
 footer { color:var(--muted); font-size:12px; margin-top:30px; }
 "#;
 
@@ -83,6 +95,7 @@ fn status_words(s: Status) -> &'static str {
         Status::Plug => "Plugged",
         Status::PartialPlug => "Partly plugged",
         Status::Gusher => "Gusher (broken emitter)",
+        Status::Inconclusive => "Cannot tell",
     }
 }
 
@@ -101,6 +114,7 @@ fn advice(s: Status) -> &'static str {
         Status::Plug => "Clean or replace the emitter.",
         Status::PartialPlug => "Check the emitter and filter for debris.",
         Status::Gusher => "Emitter broken or missing: replace it.",
+        Status::Inconclusive => "Check this emitter by eye, or fly this stretch again.",
     }
 }
 
@@ -110,6 +124,7 @@ fn status_colour(s: Status) -> &'static str {
         Status::Plug => "#c62828",
         Status::PartialPlug => "#e07b00",
         Status::Gusher => "#1565c0",
+        Status::Inconclusive => "#6d6d6d",
     }
 }
 
@@ -255,11 +270,23 @@ pub fn report_html(report: &Report, images: &[Option<RowImages>]) -> Result<Stri
         .filter(|r| r.emitters.is_empty())
         .collect();
     let n_emitters: usize = report.rows.iter().map(|r| r.emitters.len()).sum();
-    let faults: Vec<(&ReportRow, &orchard_datasets::formats::EmitterReport)> = report
+    let faults: Vec<(&ReportRow, &orchard_formats::EmitterReport)> = report
         .rows
         .iter()
         .flat_map(|r| r.emitters.iter().map(move |e| (r, e)))
-        .filter(|(_, e)| e.status != Status::Ok)
+        .filter(|(_, e)| e.status.is_fault())
+        .collect();
+    let not_judgeable: Vec<&ReportRow> = report
+        .rows
+        .iter()
+        .filter(|r| r.verdict == Verdict::NotJudgeable)
+        .collect();
+    let inconclusive: Vec<(&ReportRow, &orchard_formats::EmitterReport)> = report
+        .rows
+        .iter()
+        .filter(|r| r.verdict != Verdict::NotJudgeable)
+        .flat_map(|r| r.emitters.iter().map(move |e| (r, e)))
+        .filter(|(_, e)| e.status == Status::Inconclusive)
         .collect();
     let count = |s: Status| faults.iter().filter(|(_, e)| e.status == s).count();
 
@@ -291,6 +318,36 @@ pub fn report_html(report: &Report, images: &[Option<RowImages>]) -> Result<Stri
         count(Status::PartialPlug),
         count(Status::Gusher),
     );
+    // What could not be judged comes first and in view: an abstention is not an all-clear.
+    if !not_judgeable.is_empty() || !inconclusive.is_empty() {
+        h.push_str(r#"<h2 id="not-judged">Not judged: look again</h2>"#);
+        for r in &not_judgeable {
+            let _ = write!(
+                h,
+                r#"<div class="warn failed">Row <b>{}</b> could not be judged: {}. No emitter of this row was called ok or faulty.</div>"#,
+                esc(&r.id),
+                esc(r
+                    .verdict_reason
+                    .as_deref()
+                    .unwrap_or("the spray does not show")),
+            );
+        }
+        if !inconclusive.is_empty() {
+            h.push_str(r#"<div class="tablewrap"><table class="inconclusive"><thead><tr><th>Row</th><th>Emitter</th><th>Position (ft)</th><th>Why it cannot be told</th></tr></thead><tbody>"#);
+            for (r, e) in &inconclusive {
+                let _ = write!(
+                    h,
+                    r##"<tr><td data-label="Row"><a href="#row-{}">{}</a></td><td data-label="Emitter"><b>{}</b></td><td data-label="Position (ft)" class="num">{:.1}</td><td data-label="Why">{}</td></tr>"##,
+                    esc(&super::row_dir_name(&r.id)),
+                    esc(&r.id),
+                    esc(&e.id),
+                    e.position_ft,
+                    esc(e.reason.as_deref().unwrap_or("the evidence is too weak")),
+                );
+            }
+            h.push_str("</tbody></table></div>");
+        }
+    }
     let _ = write!(
         h,
         r#"<div class="polarity">{}</div>"#,
@@ -305,7 +362,7 @@ pub fn report_html(report: &Report, images: &[Option<RowImages>]) -> Result<Stri
         for (r, e) in &faults {
             let _ = write!(
                 h,
-                r##"<tr><td><a href="#row-{}">{}</a></td><td><b>{}</b></td><td class="num">{:.1}</td><td><span class="tag {}">{}</span></td><td>{}</td><td class="num">{:.0} %</td><td>{}</td></tr>"##,
+                r##"<tr><td data-label="Row"><a href="#row-{}">{}</a></td><td data-label="Emitter"><b>{}</b></td><td data-label="Position (ft)" class="num">{:.1}</td><td data-label="Problem"><span class="tag {}">{}</span></td><td data-label="Where">{}</td><td data-label="Confidence" class="num">{:.0} %</td><td data-label="What to do">{}</td></tr>"##,
                 esc(&super::row_dir_name(&r.id)),
                 esc(&r.id),
                 esc(&e.id),
@@ -372,11 +429,7 @@ pub fn report_html(report: &Report, images: &[Option<RowImages>]) -> Result<Stri
     }
     // Rows.
     for (i, row) in report.rows.iter().enumerate() {
-        let n_faults = row
-            .emitters
-            .iter()
-            .filter(|e| e.status != Status::Ok)
-            .count();
+        let n_faults = row.emitters.iter().filter(|e| e.status.is_fault()).count();
         let _ = write!(
             h,
             r#"<section class="row" id="row-{}"><h2>Row {}</h2>"#,
@@ -387,14 +440,25 @@ pub fn report_html(report: &Report, images: &[Option<RowImages>]) -> Result<Stri
             h.push_str(r#"<div class="warn failed">This row could not be inspected; see the warnings above.</div></section>"#);
             continue;
         }
+        let n_inconclusive = row
+            .emitters
+            .iter()
+            .filter(|e| e.status == Status::Inconclusive)
+            .count();
         let _ = write!(
             h,
-            "<p>{} emitters, {}.</p>",
+            "<p>{} emitters, {}{}.</p>",
             row.emitters.len(),
             match n_faults {
-                0 => "all working".to_string(),
+                _ if row.verdict == Verdict::NotJudgeable => "not judged (see above)".to_string(),
+                0 => "no fault found".to_string(),
                 1 => "1 needs attention".to_string(),
                 n => format!("{n} need attention"),
+            },
+            if n_inconclusive > 0 && row.verdict != Verdict::NotJudgeable {
+                format!(", {n_inconclusive} could not be judged")
+            } else {
+                String::new()
             }
         );
         if let Some(Some(img)) = images.get(i) {

@@ -7,7 +7,7 @@
 //!
 //! # Example
 //! ```
-//! use orchard_datasets::formats::{Report, SprayPolarity};
+//! use orchard_formats::{Report, SprayPolarity};
 //! use orchard_pipeline::report::report_csv;
 //! let report = Report { tool: "orchard 0.1.0".into(), manifest: "flight.toml".into(),
 //!     spray_polarity: SprayPolarity::Cooling, rows: vec![] };
@@ -21,7 +21,7 @@ mod png;
 use std::path::{Path, PathBuf};
 
 use ndarray::Array2;
-use orchard_datasets::formats::{PanoramaRef, Report};
+use orchard_formats::{PanoramaRef, Report};
 
 use crate::Error;
 
@@ -63,8 +63,10 @@ pub struct RowImages {
     pub marks: Vec<ZoneMark>,
 }
 
-/// The folder name of a row's images inside the report folder: the row id
-/// with anything but ASCII letters, digits, `-` and `_` replaced by `_`.
+/// The folder name of a row's images inside the report folder: the row id when
+/// it is made of ASCII letters, digits, `-` and `_` only; otherwise the id with
+/// every other character replaced by `_` and a hash of the id appended, so
+/// distinct ids never share a folder.
 pub fn row_dir_name(row_id: &str) -> String {
     let s: String = row_id
         .chars()
@@ -76,7 +78,19 @@ pub fn row_dir_name(row_id: &str) -> String {
             }
         })
         .collect();
-    if s.is_empty() { "_".into() } else { s }
+    if !s.is_empty() && s == row_id {
+        return s;
+    }
+    // The id had characters a folder name cannot safely carry: keep the readable
+    // part and add a hash of the whole id, so that two ids ("A/1", "A_1") never
+    // share a folder. FNV-1a (64 bit), written out: a dozen lines, no crate needed
+    // for a stable non-cryptographic name.
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in row_id.as_bytes() {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{}-{:08x}", if s.is_empty() { "_" } else { &s }, h >> 32)
 }
 
 /// The [`PanoramaRef`] of a row whose images [`write_report`] writes.
@@ -93,35 +107,18 @@ pub fn panorama_ref(row_id: &str, images: &RowImages, ft_per_px: f64, x0_px: f64
         rgb: images.rgb.as_ref().map(|_| format!("{d}/rgb.png")),
         ft_per_px,
         x0_px,
+        units: Some("grey".into()),
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
+/// Writes `bytes` to `path` atomically ([`orchard_formats::write_atomic`]).
 ///
 /// # Errors
 /// [`Error::File`] naming the file when creating the folder, writing or renaming fails.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let file_err = |p: &Path| {
-        let p = p.to_path_buf();
-        move |source| Error::File { path: p, source }
-    };
-    std::fs::create_dir_all(dir).map_err(file_err(dir))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(file_err(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(|source| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::File {
-            path: path.to_path_buf(),
-            source,
-        }
+    orchard_formats::write_atomic(path, bytes).map_err(|e| match e {
+        orchard_formats::Error::Write { path, source } => Error::File { path, source },
+        other => Error::Format(other),
     })
 }
 
@@ -204,7 +201,7 @@ pub fn write_report(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use orchard_datasets::formats::{EmitterReport, ReportRow, SprayPolarity, Status, Zone};
+    use orchard_formats::{EmitterReport, ReportRow, SprayPolarity, Status, Zone};
 
     pub(crate) fn sample_report() -> (Report, Vec<Option<RowImages>>) {
         let (w, h) = (120usize, 40usize);
@@ -233,36 +230,26 @@ mod tests {
             id: "A 1".into(),
             panorama: Some(panorama_ref("A 1", &images, 0.1, 10.0)),
             emitters: vec![
-                EmitterReport {
-                    id: "A1".into(),
-                    position_ft: 3.0,
-                    status: Status::Ok,
-                    zone: None,
-                    score: 0.04,
-                    panorama_px: Some([40.0, 20.0]),
-                },
-                EmitterReport {
-                    id: "A2".into(),
-                    position_ft: 5.0,
-                    status: Status::Plug,
-                    zone: Some(Zone::Upper),
-                    score: 0.91,
-                    panorama_px: Some([60.0, 12.0]),
-                },
+                EmitterReport::new("A1", 3.0, Status::Ok, None, 0.04, Some([40.0, 20.0])),
+                EmitterReport::new(
+                    "A2",
+                    5.0,
+                    Status::Plug,
+                    Some(Zone::Upper),
+                    0.91,
+                    Some([60.0, 12.0]),
+                ),
             ],
-            warnings: vec!["a <warning> & more".into()],
+            ..ReportRow::failed("A 1", "a <warning> & more".into())
         };
-        let failed = ReportRow {
-            id: "B".into(),
-            panorama: None,
-            emitters: vec![],
-            warnings: vec!["B-baseline.mp4: no such file".into()],
-        };
+        let failed = ReportRow::failed("B", "B-baseline.mp4: no such file".into());
         let report = Report {
             tool: "orchard 0.1.0".into(),
             manifest: "flight.toml".into(),
             spray_polarity: SprayPolarity::Cooling,
             rows: vec![row, failed],
+            flown_at: None,
+            weather: None,
         };
         (report, vec![Some(images), None])
     }
@@ -311,7 +298,15 @@ mod tests {
     #[test]
     fn row_dir_names_are_safe() {
         assert_eq!(row_dir_name("A"), "A");
-        assert_eq!(row_dir_name("../x y"), "___x_y");
-        assert_eq!(row_dir_name(""), "_");
+        assert_eq!(row_dir_name("A_1"), "A_1");
+        let d = row_dir_name("../x y");
+        assert!(
+            d.starts_with("___x_y-") && d.len() == "___x_y-".len() + 8,
+            "{d}"
+        );
+        assert!(row_dir_name("").starts_with("_-"));
+        // Ids that sanitise alike still get their own folders.
+        assert_ne!(row_dir_name("A/1"), row_dir_name("A_1"));
+        assert_ne!(row_dir_name("A/1"), row_dir_name("A 1"));
     }
 }

@@ -262,7 +262,7 @@ pub fn match_pair(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::synth::value_noise;
+    use orchard_datasets::synth::value_noise;
 
     /// Thermal-like texture: smooth blobs plus fine leaf detail.
     fn thermal(x: f64, y: f64) -> f64 {

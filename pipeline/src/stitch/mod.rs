@@ -69,7 +69,7 @@ use crate::panorama::Panorama;
 use crate::preprocess::{FlatField, GreyMap, box_downsample, centred, fit_grey_map, unclipped};
 use crate::video::{FrameReader, GrayFrame};
 use composite::FramePose;
-pub use orchard_datasets::formats::Direction;
+pub use orchard_formats::Direction;
 
 /// Progress callback: `(frames_done, frames_total)`; `frames_total` is 0 when the
 /// container does not announce its frame count.

@@ -1,7 +1,7 @@
 //! Stitching sweeps with known motion: a procedural canopy and a real photograph.
 
 use super::*;
-use crate::synth::{Scene, SweepConfig, SweepTruth, fit_offset_scale, sweep_video};
+use orchard_datasets::synth::{Scene, SweepConfig, SweepTruth, fit_offset_scale, sweep_video};
 
 /// The issue's bound on the along-row error of the frame centres, feet.
 const MAX_ALONG_ROW_ERR_FT: f64 = 0.5;
@@ -108,7 +108,7 @@ fn run_with(
 ) -> Result<(StitchResult, Scored), Error> {
     let dir = tempfile::tempdir()?;
     let path = dir.path().join("sweep.mp4");
-    let truth = sweep_video(scene, cfg, &path, 30.0)?;
+    let truth = sweep_video(scene, cfg, &path)?;
     let config = StitchConfig {
         direction,
         feature_links,
@@ -223,7 +223,7 @@ fn too_small_and_wrong_size_videos_are_rejected() -> Result<(), Error> {
         ..SweepConfig::default()
     };
     let p2 = dir.path().join("ok.mp4");
-    sweep_video(&scene, &cfg, &p2, 30.0)?;
+    sweep_video(&scene, &cfg, &p2)?;
     let strict = StitchConfig {
         expect_size: Some([640, 512]),
         ..StitchConfig::default()
@@ -241,7 +241,7 @@ fn too_small_and_wrong_size_videos_are_rejected() -> Result<(), Error> {
 #[test]
 #[ignore = "needs a rendered flight in ORCHARD_FLIGHT (slow in debug builds)"]
 fn rendered_flight_meets_the_issue_targets() -> Result<(), Error> {
-    use orchard_datasets::formats::{Manifest, Truth};
+    use orchard_formats::{Manifest, Truth};
     let Some(dir) = std::env::var_os("ORCHARD_FLIGHT") else {
         return Ok(());
     };
@@ -471,8 +471,8 @@ fn feature_links_stitch_a_procedural_canopy_within_the_bounds() -> Result<(), Er
 /// its pixels moved by `t`: `p_a = c0 + R(phi) (p_b + t - c0)`.
 fn rotated_pair(w: usize, h: usize, t: [f64; 2], phi: f64) -> (Vec<f32>, Vec<f32>) {
     let tex = |x: f64, y: f64| -> f32 {
-        (crate::synth::value_noise(x, y, 4.0, 3) + 0.6 * crate::synth::value_noise(x, y, 11.0, 4))
-            as f32
+        (orchard_datasets::synth::value_noise(x, y, 4.0, 3)
+            + 0.6 * orchard_datasets::synth::value_noise(x, y, 11.0, 4)) as f32
     };
     let c0 = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
     let a: Vec<f32> = (0..w * h)

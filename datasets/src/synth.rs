@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use crate::Error;
-use crate::video::{VideoCodec, VideoWriter};
+use crate::video::{FrameKind, Mp4Writer};
 
 /// SplitMix64: a tiny deterministic generator, enough for test fixtures
 /// (the crate does not otherwise depend on `rand`).
@@ -79,12 +79,11 @@ impl Scene {
     /// Loads an image file as grey.
     ///
     /// # Errors
-    /// [`Error::InvalidConfig`] when the image cannot be read.
+    /// [`Error::InvalidOption`] when the image cannot be read.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, Error> {
         let img = image::open(path.as_ref())
-            .map_err(|e| Error::InvalidConfig {
-                name: "scene image",
-                reason: format!("{}: {e}", path.as_ref().display()),
+            .map_err(|e| Error::InvalidOption {
+                message: format!("scene image {}: {e}", path.as_ref().display()),
             })?
             .to_luma8();
         Ok(Self {
@@ -268,7 +267,7 @@ pub struct SweepTruth {
 /// Renders the sweep frames one by one into `sink`.
 ///
 /// # Errors
-/// [`Error::InvalidConfig`] when the scene is too small for the sweep; errors of `sink`.
+/// [`Error::InvalidOption`] when the scene is too small for the sweep; errors of `sink`.
 pub fn sweep(
     scene: &Scene,
     cfg: &SweepConfig,
@@ -296,10 +295,9 @@ pub fn sweep(
     let need_w = (max_x - min_x + fw as f64 + 2.0) * s;
     let need_h = (2.0 * cfg.jitter_y_px + fh as f64 + 2.0) * s;
     if need_w > scene.width as f64 || need_h > scene.height as f64 {
-        return Err(Error::InvalidConfig {
-            name: "sweep",
-            reason: format!(
-                "scene {}x{} too small for the sweep ({need_w:.0}x{need_h:.0} needed)",
+        return Err(Error::InvalidOption {
+            message: format!(
+                "sweep: scene {}x{} too small for the sweep ({need_w:.0}x{need_h:.0} needed)",
                 scene.width, scene.height
             ),
         });
@@ -343,15 +341,20 @@ pub fn sweep(
 /// Renders the sweep into a video file (H.264 MP4 by default).
 ///
 /// # Errors
-/// As [`sweep`] and [`VideoWriter`].
+/// As [`sweep`] and [`Mp4Writer`].
 pub fn sweep_video(
     scene: &Scene,
     cfg: &SweepConfig,
     path: impl AsRef<Path>,
-    fps: f64,
 ) -> Result<SweepTruth, Error> {
-    let mut w = VideoWriter::create(path, cfg.frame_w, cfg.frame_h, fps, VideoCodec::H264)?;
-    let truth = sweep(scene, cfg, |f| w.write(f))?;
+    let frame_w = u32::try_from(cfg.frame_w).map_err(|_| Error::InvalidOption {
+        message: format!("sweep frame width {} is too large", cfg.frame_w),
+    })?;
+    let frame_h = u32::try_from(cfg.frame_h).map_err(|_| Error::InvalidOption {
+        message: format!("sweep frame height {} is too large", cfg.frame_h),
+    })?;
+    let mut w = Mp4Writer::create(path.as_ref(), frame_w, frame_h, FrameKind::Grey)?;
+    let truth = sweep(scene, cfg, |f| w.push(f))?;
     w.finish()?;
     Ok(truth)
 }

@@ -8,8 +8,8 @@
 //!
 //! # Example
 //! ```
-//! use orchard_datasets::formats::{Report, Truth};
-//! use orchard_pipeline::eval::evaluate;
+//! use orchard_formats::{Report, Truth};
+//! use orchard_datasets::eval::evaluate;
 //! let truth: Truth = serde_json::from_str(r#"{"tool": "t", "scenario": "s", "seed": 1,
 //!   "spray_polarity": "cooling", "frames": [],
 //!   "rows": [{"id": "A", "emitter": "hadar-7110", "standoff_ft": 20.0,
@@ -28,7 +28,7 @@
 
 use std::collections::HashMap;
 
-use orchard_datasets::formats::{Report, SprayPolarity, Status, Truth};
+use orchard_formats::{Report, SprayPolarity, Status, Truth};
 use serde::Serialize;
 
 /// Two row positions closer than this are the same emitter, feet.
@@ -88,6 +88,12 @@ pub struct Evaluation {
     pub id_shifts: usize,
     /// Truth rows the report has no emitters for (failed or missing rows).
     pub failed_rows: Vec<String>,
+    /// Report rows the truth does not have (a mismatched report or truth).
+    pub unknown_report_rows: Vec<String>,
+    /// Truth emitters the report calls `inconclusive` (left out of every other figure).
+    pub inconclusive: usize,
+    /// `inconclusive / emitters` (0 when there are no emitters).
+    pub inconclusive_share: f64,
     /// Whether the report's spray polarity is the truth's.
     pub polarity_correct: bool,
     /// The report's polarity.
@@ -110,6 +116,15 @@ pub fn evaluate(truth: &Truth, report: &Report) -> Evaluation {
     let mut shifts = 0usize;
     let mut failed = Vec::new();
     let mut n_emitters = 0usize;
+    let mut inconclusive = 0usize;
+    let truth_ids: std::collections::HashSet<&str> =
+        truth.rows.iter().map(|r| r.id.as_str()).collect();
+    let unknown_report_rows: Vec<String> = report
+        .rows
+        .iter()
+        .filter(|r| !truth_ids.contains(r.id.as_str()))
+        .map(|r| r.id.clone())
+        .collect();
 
     for trow in &truth.rows {
         n_emitters += trow.emitters.len();
@@ -134,8 +149,13 @@ pub fn evaluate(truth: &Truth, report: &Report) -> Evaluation {
         for te in &trow.emitters {
             let reported = by_id.get(te.id.as_str());
             let r_status = reported.map(|e| e.status).unwrap_or(Status::Ok);
-            let t_fault = te.status != Status::Ok;
-            let r_fault = r_status != Status::Ok;
+            if r_status == Status::Inconclusive {
+                // Neither a fault call nor an all-clear: scored separately.
+                inconclusive += 1;
+                continue;
+            }
+            let t_fault = te.status.is_fault();
+            let r_fault = r_status.is_fault();
             match (t_fault, r_fault) {
                 (true, true) => {
                     tp += 1;
@@ -201,6 +221,9 @@ pub fn evaluate(truth: &Truth, report: &Report) -> Evaluation {
         clean_row_false_alarms: clean_false,
         id_shifts: shifts,
         failed_rows: failed,
+        unknown_report_rows,
+        inconclusive,
+        inconclusive_share: ratio(inconclusive, n_emitters).unwrap_or(0.0),
         polarity_correct: report.spray_polarity == truth.spray_polarity,
         reported_polarity: report.spray_polarity,
         true_polarity: truth.spray_polarity,
@@ -221,6 +244,8 @@ impl Evaluation {
         out.clean_row_false_alarms = 0;
         out.id_shifts = 0;
         out.failed_rows.clear();
+        out.unknown_report_rows.clear();
+        out.inconclusive = 0;
         out.polarity_correct = true;
         for e in all {
             tp += e.any_fault.true_positives;
@@ -235,6 +260,9 @@ impl Evaluation {
             out.emitters += e.emitters;
             out.clean_row_false_alarms += e.clean_row_false_alarms;
             out.id_shifts += e.id_shifts;
+            out.inconclusive += e.inconclusive;
+            out.unknown_report_rows
+                .extend(e.unknown_report_rows.iter().cloned());
             out.failed_rows.extend(
                 e.failed_rows
                     .iter()
@@ -264,6 +292,7 @@ impl Evaluation {
             s.recall = ratio(acc.1, acc.0);
         }
         out.zone_accuracy = (tp > 0).then(|| zone_ok.round() / tp as f64);
+        out.inconclusive_share = ratio(out.inconclusive, out.emitters).unwrap_or(0.0);
         Some(out)
     }
 
@@ -297,6 +326,11 @@ impl Evaluation {
         s += &format!("clean-row alarms  {}\n", self.clean_row_false_alarms);
         s += &format!("id shifts         {}\n", self.id_shifts);
         s += &format!(
+            "inconclusive      {} ({:.1} % of emitters; not scored)\n",
+            self.inconclusive,
+            self.inconclusive_share * 100.0
+        );
+        s += &format!(
             "spray polarity    {} (truth {}){}\n",
             polarity_name(self.reported_polarity),
             polarity_name(self.true_polarity),
@@ -305,22 +339,25 @@ impl Evaluation {
         if !self.failed_rows.is_empty() {
             s += &format!("failed rows       {}\n", self.failed_rows.join(", "));
         }
+        if !self.unknown_report_rows.is_empty() {
+            s += &format!(
+                "WARNING: report rows not in the truth: {}\n",
+                self.unknown_report_rows.join(", ")
+            );
+        }
         s
     }
 }
 
-/// `"cooling"` or `"warming"`.
+/// `"cooling"` or `"warming"` (kept for callers; the same as [`SprayPolarity::as_str`]).
 pub fn polarity_name(p: SprayPolarity) -> &'static str {
-    match p {
-        SprayPolarity::Cooling => "cooling",
-        SprayPolarity::Warming => "warming",
-    }
+    p.as_str()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use orchard_datasets::formats::{
+    use orchard_formats::{
         EmitterKind, EmitterReport, ReportRow, RunTruth, Runs, TruthEmitter, TruthRow, Zone,
     };
 
@@ -328,6 +365,7 @@ mod tests {
         Truth {
             tool: "t".into(),
             scenario: "unit".into(),
+            family: None,
             seed: 7,
             spray_polarity: SprayPolarity::Cooling,
             frames: vec![],
@@ -368,22 +406,25 @@ mod tests {
             manifest: "f.toml".into(),
             spray_polarity: SprayPolarity::Cooling,
             rows: vec![ReportRow {
-                id: "A".into(),
-                panorama: None,
-                warnings: vec![],
                 emitters: statuses
                     .iter()
                     .enumerate()
-                    .map(|(i, &(status, zone))| EmitterReport {
-                        id: format!("A{}", i + 1),
-                        position_ft: 3.0 + 6.0 * i as f64,
-                        status,
-                        zone,
-                        score: 0.5,
-                        panorama_px: None,
+                    .map(|(i, &(status, zone))| {
+                        EmitterReport::new(
+                            &format!("A{}", i + 1),
+                            3.0 + 6.0 * i as f64,
+                            status,
+                            zone,
+                            0.5,
+                            None,
+                        )
                     })
                     .collect(),
+                warnings: vec![],
+                ..ReportRow::failed("A", String::new())
             }],
+            flown_at: None,
+            weather: None,
         }
     }
 

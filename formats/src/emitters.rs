@@ -11,14 +11,14 @@
 //! one Spinner over each tree).
 //!
 //! ```
-//! use orchard_datasets::emitters::geometry;
-//! use orchard_datasets::formats::EmitterKind;
+//! use orchard_formats::emitters::geometry;
+//! use orchard_formats::EmitterKind;
 //! let g = geometry(EmitterKind::Hadar7110);
 //! assert_eq!(g.spacing_ft, 6.0);
 //! assert!(g.upper_band.low_ft >= g.lower_band.expect("hadar has a lower emitter").high_ft - 1e-9);
 //! ```
 
-use crate::formats::{EmitterKind, Zone};
+use crate::kinds::{EmitterKind, Zone};
 
 /// Distance between trees along the row, feet.
 pub const TREE_SPACING_FT: f64 = 3.0;
