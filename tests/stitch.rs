@@ -2,8 +2,8 @@
 
 use std::path::Path;
 
-use orchard_pipeline::panorama::Panorama;
 use orchard_datasets::synth::{Scene, SweepConfig, sweep_video};
+use orchard_pipeline::panorama::Panorama;
 
 use crate::util;
 

@@ -338,6 +338,10 @@ pub fn sweep(
     })
 }
 
+/// libx264 constant rate factor of sweep videos: the stitcher's sweep tests
+/// and benches were designed on this quality.
+pub const SWEEP_CRF: u8 = 12;
+
 /// Renders the sweep into a video file (H.264 MP4 by default).
 ///
 /// # Errors
@@ -353,7 +357,13 @@ pub fn sweep_video(
     let frame_h = u32::try_from(cfg.frame_h).map_err(|_| Error::InvalidOption {
         message: format!("sweep frame height {} is too large", cfg.frame_h),
     })?;
-    let mut w = Mp4Writer::create(path.as_ref(), frame_w, frame_h, FrameKind::Grey)?;
+    let mut w = Mp4Writer::create_with_crf(
+        path.as_ref(),
+        frame_w,
+        frame_h,
+        FrameKind::GreyFullRange,
+        SWEEP_CRF,
+    )?;
     let truth = sweep(scene, cfg, |f| w.push(f))?;
     w.finish()?;
     Ok(truth)

@@ -31,11 +31,19 @@ fn init(path: &Path) -> Result<(), Error> {
 /// What the frames are.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FrameKind {
-    /// 8-bit grey, `width * height` bytes a frame.
+    /// 8-bit grey, `width * height` bytes a frame (stored in the limited
+    /// 16-235 range of Y, as cameras record).
     Grey,
+    /// 8-bit grey stored unchanged in Y and tagged full range (0-255): exact
+    /// grey levels, for the stitcher's sweep tests.
+    GreyFullRange,
     /// 8-bit RGB, `3 * width * height` bytes a frame.
     Rgb,
 }
+
+/// libx264 constant rate factor of rendered flights (a camera's own H.264
+/// recording is of about this quality).
+pub const RENDER_CRF: u8 = 17;
 
 /// An H.264 MP4 writer.
 pub struct Mp4Writer {
@@ -53,11 +61,27 @@ pub struct Mp4Writer {
 }
 
 impl Mp4Writer {
-    /// Creates `path` for `width` x `height` frames at [`FPS`].
+    /// Creates `path` for `width` x `height` frames at [`FPS`], at the
+    /// renderer's quality ([`RENDER_CRF`]).
     ///
     /// # Errors
     /// [`Error::Video`] when FFmpeg cannot create the file or open libx264.
     pub fn create(path: &Path, width: u32, height: u32, kind: FrameKind) -> Result<Self, Error> {
+        Self::create_with_crf(path, width, height, kind, RENDER_CRF)
+    }
+
+    /// As [`Mp4Writer::create`] with libx264's constant rate factor `crf`
+    /// (0 lossless .. 51; lower is better).
+    ///
+    /// # Errors
+    /// As [`Mp4Writer::create`].
+    pub fn create_with_crf(
+        path: &Path,
+        width: u32,
+        height: u32,
+        kind: FrameKind,
+        crf: u8,
+    ) -> Result<Self, Error> {
         init(path)?;
         let err = |e: ffmpeg::Error| video_err(path, e);
         let mut octx = format::output(&path).map_err(err)?;
@@ -75,7 +99,11 @@ impl Mp4Writer {
         enc.set_format(format::Pixel::YUV420P);
         enc.set_time_base(Rational(1, FPS));
         enc.set_frame_rate(Some(Rational(FPS, 1)));
-        enc.set_color_range(ffmpeg::color::Range::MPEG);
+        enc.set_color_range(if kind == FrameKind::GreyFullRange {
+            ffmpeg::color::Range::JPEG
+        } else {
+            ffmpeg::color::Range::MPEG
+        });
         // No B-frames: every packet decodes to exactly one frame in order, and
         // the MP4 needs no edit list (with B-frames a demuxer could drop the
         // first frame, breaking the one-truth-entry-per-frame contract).
@@ -85,7 +113,7 @@ impl Mp4Writer {
         }
         let mut opts = Dictionary::new();
         opts.set("preset", "veryfast");
-        opts.set("crf", "17");
+        opts.set("crf", &crf.min(51).to_string());
         // One encoder thread: libx264's frame threads gave different bitstreams
         // for identical input within one process; the renderer keeps the other
         // core busy anyway.
@@ -104,7 +132,7 @@ impl Mp4Writer {
             frame.data_mut(plane).fill(128);
         }
         let (rgb_frame, scaler) = match kind {
-            FrameKind::Grey => (None, None),
+            FrameKind::Grey | FrameKind::GreyFullRange => (None, None),
             FrameKind::Rgb => (
                 Some(frame::Video::new(format::Pixel::RGB24, width, height)),
                 Some(
@@ -144,7 +172,7 @@ impl Mp4Writer {
     pub fn push(&mut self, pixels: &[u8]) -> Result<(), Error> {
         let (w, h) = (self.width as usize, self.height as usize);
         let bpp = match self.kind {
-            FrameKind::Grey => 1,
+            FrameKind::Grey | FrameKind::GreyFullRange => 1,
             FrameKind::Rgb => 3,
         };
         if pixels.len() != w * h * bpp {
@@ -156,7 +184,7 @@ impl Mp4Writer {
         // A fresh frame each time: the encoder may still hold a reference to
         // the previous one (FFmpeg frames are reference-counted).
         self.frame = frame::Video::new(format::Pixel::YUV420P, self.width, self.height);
-        if self.kind == FrameKind::Grey {
+        if self.kind != FrameKind::Rgb {
             for plane in [1, 2] {
                 self.frame.data_mut(plane).fill(128);
             }
@@ -172,6 +200,13 @@ impl Mp4Writer {
                 scaler
                     .run(rgb, &mut self.frame)
                     .map_err(|e| video_err(&self.path, e))?;
+            }
+            _ if self.kind == FrameKind::GreyFullRange => {
+                let stride = self.frame.stride(0);
+                let data = self.frame.data_mut(0);
+                for r in 0..h {
+                    data[r * stride..r * stride + w].copy_from_slice(&pixels[r * w..(r + 1) * w]);
+                }
             }
             _ => {
                 let stride = self.frame.stride(0);

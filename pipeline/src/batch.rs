@@ -645,12 +645,12 @@ pub fn merge(out: &Path) -> Result<Summary, Error> {
                 FlightStatus::failed(flight, FlightState::Missing, why.into(), 0.0)
             }
         };
-        if status.state == FlightState::Complete {
-            if let Err(message) = append_csv(&dir, &flight.name, &mut header, &mut csv_out) {
-                status.state = FlightState::Failed;
-                status.ok = false;
-                status.error = Some(message);
-            }
+        if status.state == FlightState::Complete
+            && let Err(message) = append_csv(&dir, &flight.name, &mut header, &mut csv_out)
+        {
+            status.state = FlightState::Failed;
+            status.ok = false;
+            status.error = Some(message);
         }
         entries.push(SummaryFlight {
             out: dir.display().to_string(),

@@ -270,19 +270,20 @@ mod tests {
         let dir = tempfile::tempdir()?;
         let (report, images) = sample_report();
         write_report(dir.path(), &report, &images)?;
+        let d = row_dir_name("A 1");
         for f in [
-            "report.json",
-            "report.csv",
-            "report.html",
-            "A_1/inspection.png",
-            "A_1/baseline.png",
-            "A_1/difference.png",
+            "report.json".to_string(),
+            "report.csv".into(),
+            "report.html".into(),
+            format!("{d}/inspection.png"),
+            format!("{d}/baseline.png"),
+            format!("{d}/difference.png"),
         ] {
-            assert!(dir.path().join(f).is_file(), "{f} missing");
+            assert!(dir.path().join(&f).is_file(), "{f} missing");
         }
         let back = Report::load(&dir.path().join("report.json"))?;
         assert_eq!(back, report);
-        let png = image::open(dir.path().join("A_1/inspection.png"))?.to_rgba8();
+        let png = image::open(dir.path().join(&d).join("inspection.png"))?.to_rgba8();
         assert_eq!(png.dimensions(), (120, 40));
         assert_eq!(png.get_pixel(0, 0).0[3], 0, "NaN is transparent");
         assert_eq!(png.get_pixel(50, 10).0[3], 255);
