@@ -124,3 +124,15 @@ fn report_json_matches_the_formats_example() -> Result<(), Box<dyn std::error::E
     assert_eq!(r, back);
     Ok(())
 }
+
+/// The commented example manifest of the repository stays valid.
+#[test]
+fn the_example_manifest_parses() -> Result<(), Box<dyn std::error::Error>> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/flight.toml");
+    let m = Manifest::load(&path)?;
+    assert_eq!(m.rows.len(), 2);
+    assert_eq!(m.rows[0].emitter_positions().len(), 13);
+    assert_eq!(m.rows[1].direction, Direction::Reverse);
+    assert!((m.rows[1].standoff_ft - 6.0 / 0.3048).abs() < 1e-9);
+    Ok(())
+}
