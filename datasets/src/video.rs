@@ -121,7 +121,11 @@ impl Mp4Writer {
         let enc = enc.open_with(opts).map_err(err)?;
         ost.set_parameters(&enc);
         ost.set_time_base(Rational(1, FPS));
-        octx.write_header().map_err(err)?;
+        // The index (moov) at the front: a file cut short still opens and
+        // decodes up to the damage, as a camera's recording does.
+        let mut header_opts = Dictionary::new();
+        header_opts.set("movflags", "+faststart");
+        octx.write_header_with(header_opts).map_err(err)?;
         let stream_tb = octx
             .stream(0)
             .map(|s| s.time_base())

@@ -44,7 +44,7 @@ pub struct TruthRow {
     pub runs: Runs,
 }
 
-/// One emitter's truth (same shape as [`EmitterReport`]; `score` is ignored).
+/// One emitter's truth (same shape as [`crate::EmitterReport`]; `score` is ignored).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TruthEmitter {

@@ -50,58 +50,6 @@ pub enum Error {
         message: String,
     },
 
-    // ---- route planner and in-line alarms ----
-    /// An input file (ORCHARD.toml, a CSV) could not be parsed; the message names the field or line.
-    #[error("{file}: {message}")]
-    Parse {
-        /// The file (or its role, e.g. `ORCHARD.toml`).
-        file: String,
-        /// What is wrong, naming the field or line.
-        message: String,
-    },
-    /// The wind is above what the drone may fly in.
-    #[error("wind {wind_mps} m/s is above the limit of {max_mps} m/s: do not fly")]
-    WindTooStrong {
-        /// Forecast wind speed (m/s).
-        wind_mps: f64,
-        /// Limit from `[flight] max_wind_mps` (m/s).
-        max_mps: f64,
-    },
-    /// One leg (a row or a section) cannot be flown within one battery, even alone.
-    #[error(
-        "{leg} needs {needed_s:.0} s of flight, more than one battery allows ({budget_s:.0} s usable)"
-    )]
-    LegTooLong {
-        /// Row or section id.
-        leg: String,
-        /// Flight time of a sortie flying only this leg (s).
-        needed_s: f64,
-        /// Usable endurance per battery (s).
-        budget_s: f64,
-    },
-    /// An alarm names a row or section that the orchard does not have.
-    #[error("alarm for row {row:?} section {section}: no such section in the orchard")]
-    UnknownSection {
-        /// Row id in the alarms file.
-        row: String,
-        /// Section number in the alarms file.
-        section: String,
-    },
-    /// A mission has more waypoints than the target tool accepts.
-    #[error("sortie {sortie} has {count} waypoints, more than the {max} {tool} accepts")]
-    TooManyWaypoints {
-        /// Sortie index.
-        sortie: usize,
-        /// Waypoints in the sortie.
-        count: usize,
-        /// The tool's limit.
-        max: usize,
-        /// The tool (e.g. `Litchi`).
-        tool: &'static str,
-    },
-    /// Drawing the map failed.
-    #[error("drawing the map: {0}")]
-    Plot(String),
     /// Reading or writing a file failed.
     #[error(transparent)]
     Io(#[from] std::io::Error),

@@ -1,5 +1,5 @@
-//! 3-axis camera gimbal simulation, PID control and auto-tuning, tree tracking;
-//! the orchard route planner and the in-line flow-sensor alarms.
+//! 3-axis camera gimbal simulation, PID control and auto-tuning, tree tracking
+//! (the route planner and in-line alarms live in `orchard-route`).
 //!
 //! # Brief overview (gimbal)
 //! - [`config::GimbalConfig`]: the plant, sensors, flight and controller (TOML).

@@ -8,7 +8,7 @@
 //!   is searched for `*.toml` manifests two levels deep (hidden entries are
 //!   skipped). Manifests are de-duplicated by canonical path and sorted by it.
 //!   A flight's name is its folder's name (or the manifest's stem when that is
-//!   not `flight`), made safe with [`row_dir_name`](crate::report::row_dir_name);
+//!   not `flight`), made safe with [`crate::report::row_dir_name`];
 //!   names that collide get `-2`, `-3`, ... in the sorted order, so the names
 //!   depend on the set of flights, never on the order of the inputs.
 //! - **Shards** ([`Shard`]): the flight named `n` belongs to shard

@@ -38,7 +38,7 @@ pub struct BatchArgs {
     /// Manifests, or folders searched for `*.toml` manifests (two levels deep).
     #[arg(required = true, value_name = "INPUTS")]
     inputs: Vec<PathBuf>,
-    /// Output folder: DIR/<flight>/ per flight, plan.json, and after the merge summary.json and report.csv.
+    /// Output folder: `DIR/<flight>/` per flight, plan.json, and after the merge summary.json and report.csv.
     #[arg(long, required = true, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Do only shard I of N (0 <= I < N; a flight's shard is the FNV-1a hash of its name mod N); no merge.

@@ -10,7 +10,7 @@
 //! use orchard_formats::{Report, SprayPolarity};
 //! use orchard_pipeline::report::report_csv;
 //! let report = Report { tool: "orchard 0.1.0".into(), manifest: "flight.toml".into(),
-//!     spray_polarity: SprayPolarity::Cooling, rows: vec![] };
+//!     spray_polarity: SprayPolarity::Cooling, rows: vec![], flown_at: None, weather: None };
 //! assert_eq!(report_csv(&report)?, "row,emitter,position_ft,status,zone,score\n");
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
