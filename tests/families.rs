@@ -11,7 +11,7 @@ use std::path::Path;
 
 use serde_json::Value;
 
-use crate::util::{run, run_ok};
+use crate::util::{self, run, run_ok};
 
 const FAMILIES: [&str; 2] = ["trellis", "drift"];
 
@@ -21,23 +21,9 @@ fn read_json(path: &Path) -> Value {
 }
 
 fn render(family: &str, scenario: &str, seed: u64, length_ft: f64, dir: &Path, extra: &[&str]) {
-    let (seed, length) = (seed.to_string(), length_ft.to_string());
-    let mut args = vec![
-        "dataset",
-        "render",
-        "--family",
-        family,
-        "--scenario",
-        scenario,
-        "--seed",
-        &seed,
-        "--length-ft",
-        &length,
-        "--out",
-        dir.to_str().expect("utf-8 path"),
-    ];
+    let mut args = vec!["--family", family];
     args.extend_from_slice(extra);
-    run_ok(&args);
+    util::render(scenario, seed, length_ft, dir, &args);
 }
 
 /// The truth of a family flight agrees with its manifest and `family.json`.

@@ -122,18 +122,7 @@ fn check_golden(name: &str, scenario: &str, seed: u64, length_ft: f64) {
     let tmp = tempfile::tempdir().expect("tempdir");
     let flight = tmp.path().join("flight");
     let out = tmp.path().join("out");
-    run_ok(&[
-        "dataset",
-        "render",
-        "--scenario",
-        scenario,
-        "--seed",
-        &seed.to_string(),
-        "--length-ft",
-        &length_ft.to_string(),
-        "--out",
-        flight.to_str().expect("utf-8"),
-    ]);
+    crate::util::render(scenario, seed, length_ft, &flight, &[]);
     run_ok(&[
         "inspect",
         flight.join("flight.toml").to_str().expect("utf-8"),

@@ -9,30 +9,11 @@ use std::path::Path;
 
 use serde_json::Value;
 
-use crate::util::{run, run_ok};
+use crate::util::{self, run, run_ok};
 
 /// Renders `scenario` with `seed` at `length_ft` into `dir`.
 fn render(scenario: &str, seed: u64, length_ft: f64, dir: &Path) {
-    render_with(scenario, seed, length_ft, dir, &[]);
-}
-
-/// As [`render`] with extra `dataset render` options.
-fn render_with(scenario: &str, seed: u64, length_ft: f64, dir: &Path, extra: &[&str]) {
-    let (seed, length) = (seed.to_string(), length_ft.to_string());
-    let mut args = vec![
-        "dataset",
-        "render",
-        "--scenario",
-        scenario,
-        "--seed",
-        &seed,
-        "--length-ft",
-        &length,
-        "--out",
-        dir.to_str().expect("utf-8 path"),
-    ];
-    args.extend_from_slice(extra);
-    run_ok(&args);
+    util::render(scenario, seed, length_ft, dir, &[]);
 }
 
 /// Render -> inspect -> eval, returning the `--json` evaluation.
@@ -50,7 +31,7 @@ fn render_inspect_eval_with(
     let tmp = tempfile::tempdir().expect("tempdir");
     let flight = tmp.path().join("flight");
     let out = tmp.path().join("out");
-    render_with(scenario, seed, length_ft, &flight, extra);
+    util::render(scenario, seed, length_ft, &flight, extra);
     let manifest = flight.join("flight.toml");
     let before = std::fs::read(&manifest).expect("manifest");
     let report = inspect_ok(&flight, &out);
@@ -150,7 +131,7 @@ fn a_flight_without_clear_run_is_inspected_from_the_baseline() {
 fn an_rgb_video_is_registered_and_reported() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let (flight, out) = (tmp.path().join("flight"), tmp.path().join("out"));
-    render_with("spinner-hot", 109, 24.0, &flight, &["--rgb"]);
+    util::render("spinner-hot", 109, 24.0, &flight, &["--rgb"]);
     let report = inspect_ok(&flight, &out);
     let row = &report["rows"][0];
     assert_eq!(row["panorama"]["rgb"], "A/rgb.png", "{row:#}");

@@ -28,3 +28,23 @@ pub fn run_ok(args: &[&str]) -> String {
     );
     String::from_utf8(out.stdout).expect("stdout is UTF-8")
 }
+
+/// `orchard dataset render --scenario SCENARIO --seed SEED --length-ft LENGTH
+/// --out DIR` plus `extra` options, asserting success.
+pub fn render(scenario: &str, seed: u64, length_ft: f64, dir: &std::path::Path, extra: &[&str]) {
+    let (seed, length) = (seed.to_string(), length_ft.to_string());
+    let mut args = vec![
+        "dataset",
+        "render",
+        "--scenario",
+        scenario,
+        "--seed",
+        &seed,
+        "--length-ft",
+        &length,
+        "--out",
+        dir.to_str().expect("utf-8 path"),
+    ];
+    args.extend_from_slice(extra);
+    run_ok(&args);
+}

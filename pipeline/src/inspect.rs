@@ -279,10 +279,6 @@ fn row_input<'a>(
     }
 }
 
-fn failed_row(id: &str, reason: String) -> ReportRow {
-    ReportRow::failed(id, reason)
-}
-
 /// Inspects every row of the manifest at `manifest_path`.
 ///
 /// # Errors
@@ -361,14 +357,14 @@ pub fn inspect_manifest(
         let prep = match p {
             Ok(p) => p,
             Err(reason) => {
-                rows.push(failed_row(&row.id, reason));
+                rows.push(ReportRow::failed(&row.id, reason));
                 images.push(None);
                 continue;
             }
         };
         let input = row_input(&manifest, row, &emitters[i], &prep);
         let Some(fx) = prep.effects.as_ref() else {
-            rows.push(failed_row(
+            rows.push(ReportRow::failed(
                 &row.id,
                 "no spray effect could be measured".into(),
             ));
@@ -409,7 +405,7 @@ pub fn inspect_manifest(
                 images.push(Some(img));
             }
             Err(e) => {
-                rows.push(failed_row(&row.id, e.to_string()));
+                rows.push(ReportRow::failed(&row.id, e.to_string()));
                 images.push(None);
             }
         }

@@ -10,6 +10,41 @@ const LINE_HALF_FT: f64 = 0.045;
 /// Radius of a nozzle body, feet.
 const NOZZLE_RADIUS_FT: f64 = 0.085;
 
+/// The row's regular tree stations (every [`crate::emitters::TREE_SPACING_FT`]
+/// from [`crate::emitters::FIRST_TREE_FT`]) covering a stretch of the row.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TreeStations {
+    /// Row position of the first station, at or before the stretch's start, feet.
+    pub(crate) first_x_ft: f64,
+}
+
+impl TreeStations {
+    /// The stations from at or before `x0_ft`.
+    pub(crate) fn from(x0_ft: f64) -> Self {
+        let (first, spacing) = (
+            crate::emitters::FIRST_TREE_FT,
+            crate::emitters::TREE_SPACING_FT,
+        );
+        Self {
+            first_x_ft: first + spacing * ((x0_ft - first) / spacing).floor(),
+        }
+    }
+
+    /// Every station up to one spacing past `x1_ft`, in order.
+    pub(crate) fn up_to(self, x1_ft: f64) -> impl Iterator<Item = f64> {
+        let spacing = crate::emitters::TREE_SPACING_FT;
+        std::iter::successors(Some(self.first_x_ft), move |x| Some(x + spacing))
+            .take_while(move |&x| x <= x1_ft + spacing)
+    }
+
+    /// Indices of the stations next to row position `x` (the nearest and its
+    /// two neighbours), for looking up per-tree items.
+    pub(crate) fn near(self, x: f64) -> impl Iterator<Item = usize> {
+        let k = ((x - self.first_x_ft) / crate::emitters::TREE_SPACING_FT).round() as i64;
+        (k - 1..=k + 1).filter_map(|i| usize::try_from(i).ok())
+    }
+}
+
 fn sample(t: f64, material: Material, wetness: f64) -> Option<Sample> {
     Some(Sample {
         temperature_f: t,

@@ -33,7 +33,7 @@ use crate::noise;
 use crate::scenario::Scenario;
 use crate::scene::{Material, Run, Sample, Scene};
 
-use super::common::{self, smooth01};
+use super::common::{self, TreeStations, smooth01};
 use super::spray::{Climate, ClimateParams, NozzleGeom, Spray, SprayParams};
 use super::{Family, FamilyReport};
 
@@ -52,7 +52,7 @@ pub struct Drift {
     climate: Climate,
     spray: Spray,
     crowns: Vec<Crown>,
-    first_tree_x_ft: f64,
+    stations: TreeStations,
     stakes_ft: Vec<f64>,
     seed: u64,
 }
@@ -122,21 +122,17 @@ impl Drift {
             &mut rng,
         );
         let (x0, x1) = scene.extent_ft();
-        let spacing = crate::emitters::TREE_SPACING_FT;
-        let first_tree_x_ft = crate::emitters::FIRST_TREE_FT
-            + spacing * ((x0 - crate::emitters::FIRST_TREE_FT) / spacing).floor();
-        let mut crowns = Vec::new();
-        let mut x = first_tree_x_ft;
-        while x <= x1 + spacing {
-            crowns.push(Crown {
+        let stations = TreeStations::from(x0);
+        let crowns: Vec<Crown> = stations
+            .up_to(x1)
+            .map(|x| Crown {
                 x_ft: x + rng.random_range(-0.2..0.2),
                 centre_ft: rng.random_range(6.0..6.8),
                 half_width_ft: rng.random_range(1.7..2.1),
                 half_height_ft: rng.random_range(3.6..4.4),
                 trunk_half_ft: rng.random_range(0.15..0.22),
-            });
-            x += spacing;
-        }
+            })
+            .collect();
         let mut stakes_ft = Vec::new();
         let mut p = x0 + rng.random_range(0.0..10.0);
         while p < x1 {
@@ -147,18 +143,16 @@ impl Drift {
             climate,
             spray,
             crowns,
-            first_tree_x_ft,
+            stations,
             stakes_ft,
             seed: noise::mix64(scene.seed ^ 0xD21F_7EE5),
         }
     }
 
     fn crowns_near(&self, x: f64) -> impl Iterator<Item = &Crown> {
-        let spacing = crate::emitters::TREE_SPACING_FT;
-        let k = ((x - self.first_tree_x_ft) / spacing).round() as i64;
-        (k - 1..=k + 1)
-            .filter(|&i| i >= 0)
-            .filter_map(move |i| self.crowns.get(i as usize))
+        self.stations
+            .near(x)
+            .filter_map(move |i| self.crowns.get(i))
     }
 
     /// The spray model (for tests).

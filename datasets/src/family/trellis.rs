@@ -34,7 +34,7 @@ use crate::noise;
 use crate::scenario::Scenario;
 use crate::scene::{Material, Run, Sample, Scene};
 
-use super::common::{self, smooth01};
+use super::common::{self, TreeStations, smooth01};
 use super::spray::{Climate, ClimateParams, NozzleGeom, Spray, SprayParams};
 use super::{Family, FamilyReport};
 
@@ -65,7 +65,7 @@ pub struct Trellis {
     posts_ft: Vec<f64>,
     wires_ft: Vec<f64>,
     trees: Vec<Tree>,
-    first_tree_x_ft: f64,
+    stations: TreeStations,
     seed: u64,
 }
 
@@ -147,20 +147,17 @@ impl Trellis {
             &mut rng,
         );
         let (x0, x1) = scene.extent_ft();
+        let stations = TreeStations::from(x0);
         let spacing = crate::emitters::TREE_SPACING_FT;
-        let first_tree_x_ft = crate::emitters::FIRST_TREE_FT
-            + spacing * ((x0 - crate::emitters::FIRST_TREE_FT) / spacing).floor();
-        let mut trees = Vec::new();
-        let mut x = first_tree_x_ft;
-        while x <= x1 + spacing {
-            trees.push(Tree {
+        let trees: Vec<Tree> = stations
+            .up_to(x1)
+            .map(|x| Tree {
                 x_ft: x + rng.random_range(-0.3..0.3),
                 top_ft: rng.random_range(9.8..11.6),
                 bottom_ft: rng.random_range(2.2..3.0),
                 trunk_half_ft: rng.random_range(0.11..0.15),
-            });
-            x += spacing;
-        }
+            })
+            .collect();
         let mut posts_ft = Vec::new();
         let mut p = x0 + rng.random_range(0.0..6.0);
         while p < x1 {
@@ -177,17 +174,13 @@ impl Trellis {
             posts_ft,
             wires_ft,
             trees,
-            first_tree_x_ft,
+            stations,
             seed: noise::mix64(scene.seed ^ 0x7E11_15EE),
         }
     }
 
     fn trees_near(&self, x: f64) -> impl Iterator<Item = &Tree> {
-        let spacing = crate::emitters::TREE_SPACING_FT;
-        let k = ((x - self.first_tree_x_ft) / spacing).round() as i64;
-        (k - 1..=k + 1)
-            .filter(|&i| i >= 0)
-            .filter_map(move |i| self.trees.get(i as usize))
+        self.stations.near(x).filter_map(move |i| self.trees.get(i))
     }
 
     /// Foliage envelope at `x`: (bottom, top), feet; pointed spindle tops.
