@@ -2,8 +2,9 @@
 # Installs the Debian 12 system packages `orchard` needs: OpenCV 4.6 and FFmpeg 5.1
 # development libraries for the bindings, clang/libclang for bindgen, pkg-config,
 # fontconfig for plot text, and for the tests: the ffmpeg CLI (ffprobe),
-# Chromium (headless rendering check of the HTML report), and Slurm with munge
-# (scripts/test-slurm.sh runs a real single-node Slurm).
+# Chromium (headless rendering check of the HTML report), exiftool (the camera
+# tests compare the radiometric decoders pixel for pixel with its raw images),
+# and Slurm with munge (scripts/test-slurm.sh runs a real single-node Slurm).
 #
 #   scripts/install-deps.sh               # everything (build and tests)
 #   scripts/install-deps.sh --build-only  # what building and running orchard needs (the Containerfile)
@@ -30,6 +31,7 @@ PACKAGES=(
 TEST_PACKAGES=(
   ffmpeg
   chromium
+  libimage-exiftool-perl
   slurm-wlm munge
 )
 if [ "$build_only" = 0 ]; then
