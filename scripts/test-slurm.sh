@@ -7,7 +7,7 @@
 #   1. scripts/slurm/submit.sh --shards 3 --wait (array + dependent merge job)
 #      gives a merged report.csv byte-identical to a single-process
 #      `orchard batch` of the same flights;
-#   2. cancelling one array task half-way (scancel) makes the merge exit 2
+#   2. cancelling one array task half-way (scancel) makes the merge exit 3
 #      naming the missing flights; resubmitting the same command skips the
 #      complete flights, redoes the rest, and gives the same report.csv again
 #      (nothing lost, nothing duplicated).
@@ -226,12 +226,12 @@ cancelled_early=1
 rc=0
 wait "$waiter" || rc=$?
 [ "$cancelled_early" = 1 ] || fail "task $best had finished before the cancel (flights too short?)"
-[ "$rc" = 2 ] || fail "merge after the cancel: exit $rc (want 2)"
+[ "$rc" = 3 ] || fail "merge after the cancel: exit $rc (want 3)"
 missing=$(jq_count "$work/run2/summary.json" flights_missing)
 [ "$missing" -ge 1 ] || fail "merge after the cancel: nothing missing"
 grep -q "MISSING  $last" "$work"/run2/.slurm/merge-*.out || fail "the merge log does not name $last"
 first_status=$(cat "$work/run2/${victims[0]}/status.json")
-say "   cancelled: merge exit 2, $missing missing ($(( $(date +%s) - t_start )) s)"
+say "   cancelled: merge exit 3, $missing missing ($(( $(date +%s) - t_start )) s)"
 
 "${submit[@]}" --wait "$work/flights" --out "$work/run2" >"$work/submit3.txt" \
   || fail "resubmit --wait: exit $? (want 0)"

@@ -3,12 +3,13 @@
 //! This binary is thin: it parses flags, calls the library crates, prints
 //! results and draws progress bars. Every subcommand family lives in its own
 //! file under `src/cmd/`. Errors are printed on one line to stderr and give a
-//! non-zero exit code: 1 for usage and setup errors, 2 when a run completed
-//! but some rows or flights failed (see `EXIT_CODES`).
+//! non-zero exit code: 1 for an error (bad input, I/O, setup), 2 for a usage
+//! error (clap's own code), 3 when a run completed but some rows or flights
+//! failed (see `EXIT_CODES` and [`cmd::util::EXIT_SOME_FAILED`]).
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 mod cmd;
 
@@ -37,7 +38,7 @@ enum Command {
     /// Inspect every row of a flight manifest and write the fault report.
     #[cfg(feature = "vision")]
     Inspect(cmd::inspect::InspectArgs),
-    /// Inspect many flights, or one shard of them; resumable; `batch merge DIR` combines shards (exit 2 if any failed).
+    /// Inspect many flights, or one shard of them; resumable; `batch merge DIR` combines shards (exit 3 if any failed).
     #[cfg(feature = "vision")]
     Batch(cmd::batch::BatchArgs),
     /// Score a fault report against a dataset's ground truth.
@@ -111,22 +112,60 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
 const EXIT_CODES: &str = "\
 Exit status:
   0  success
-  1  error: usage (a bad flag or argument), bad input, I/O, setup
-  2  completed, but some rows or flights failed or are missing (inspect, batch, batch merge)";
+  1  error: bad input, I/O, setup (one line on stderr naming the file and the problem)
+  2  usage error: an unknown flag, a missing or malformed argument
+  3  completed, but some rows or flights failed or are missing (inspect, batch,
+     batch merge), or the simulated loop is unstable (gimbal simulate|tune|track);
+     the outputs are written and the failures named on stderr";
+
+/// Lets every option that takes a value accept a negative number
+/// (`--threshold -1`, `--start-ft -3`) instead of taking it for a flag; the
+/// value's own parser then accepts or refuses it with a message.
+fn allow_negative_values(cmd: clap::Command) -> clap::Command {
+    cmd.mut_args(|a| {
+        if a.get_action().takes_values() {
+            a.allow_negative_numbers(true)
+        } else {
+            a
+        }
+    })
+    .mut_subcommands(allow_negative_values)
+}
+
+/// A usage error in two lines: clap's `error: ...` line and the usage line
+/// (clap's own rendering runs to five or more lines with tips and blanks).
+fn short_usage_error(err: &clap::Error) -> String {
+    let text = err.render().to_string();
+    let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
+    let first = lines.next().unwrap_or("error: invalid usage");
+    let usage = lines.find(|l| l.starts_with("Usage:"));
+    match usage {
+        Some(u) => format!("{first}\n{u} (more: --help)"),
+        None => format!("{first} (more: --help)"),
+    }
+}
 
 fn main() -> ExitCode {
-    // clap exits 2 on a usage error; here 2 means "some rows or flights failed",
-    // so usage errors exit 1 and help/version requests 0.
-    let cli = match Cli::try_parse() {
+    let mut command = allow_negative_values(Cli::command());
+    let parsed = command
+        .try_get_matches_from_mut(std::env::args_os())
+        .and_then(|m| Cli::from_arg_matches(&m));
+    let cli = match parsed {
         Ok(cli) => cli,
         Err(err) => {
             use clap::error::ErrorKind;
-            // `print` writes help/version to stdout and errors to stderr.
-            let _ = err.print();
-            return match err.kind() {
-                ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => ExitCode::SUCCESS,
-                _ => ExitCode::FAILURE,
-            };
+            let err = err.format(&mut command);
+            match err.kind() {
+                // Help and version on stdout with 0; a bare `orchard shi` prints
+                // its help on stderr with 2: clap's own behaviour.
+                ErrorKind::DisplayHelp
+                | ErrorKind::DisplayVersion
+                | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => err.exit(),
+                _ => {
+                    eprintln!("{}", short_usage_error(&err));
+                    return ExitCode::from(u8::try_from(err.exit_code()).unwrap_or(2));
+                }
+            }
         }
     };
     cmd::util::install_signal_handlers();

@@ -153,7 +153,7 @@ fn shards_are_deterministic_and_cover_every_flight_exactly_once() {
 }
 
 #[test]
-fn usage_errors_exit_1_and_help_exits_0() {
+fn usage_errors_exit_2_and_help_exits_0() {
     for args in [
         vec!["batch", "--shard", "3/3", "x", "--out", "o"],
         vec!["batch", "--shard", "1", "x", "--out", "o"],
@@ -165,7 +165,7 @@ fn usage_errors_exit_1_and_help_exits_0() {
         let out = run(&args);
         assert_eq!(
             out.status.code(),
-            Some(1),
+            Some(2),
             "{args:?}: {}",
             String::from_utf8_lossy(&out.stderr)
         );
@@ -182,7 +182,7 @@ fn usage_errors_exit_1_and_help_exits_0() {
     assert_eq!(help.status.code(), Some(0));
     let text = String::from_utf8_lossy(&help.stdout);
     assert!(
-        text.contains("Exit status") && text.contains("2  the run finished"),
+        text.contains("Exit status") && text.contains("3  the run finished"),
         "{text}"
     );
     assert_eq!(run(&["--version"]).status.code(), Some(0));
@@ -272,7 +272,7 @@ fn merge_names_missing_and_failed_flights_and_exits_2() {
     let merge = run(&["batch", "merge", s(&out)]);
     assert_eq!(
         merge.status.code(),
-        Some(2),
+        Some(3),
         "{}",
         String::from_utf8_lossy(&merge.stderr)
     );
@@ -310,7 +310,7 @@ fn merge_names_missing_and_failed_flights_and_exits_2() {
     std::fs::write(bad.join("flight.toml"), "[camera]\nhfov_deg = 45.0\n").expect("write");
     let out2 = tmp.path().join("out2");
     let r = run(&["batch", s(flights), s(&bad), "--out", s(&out2)]);
-    assert_eq!(r.status.code(), Some(2));
+    assert_eq!(r.status.code(), Some(3));
     assert!(String::from_utf8_lossy(&r.stderr).contains("bad (failed)"));
     let status = json(&out2.join("bad/status.json"));
     assert_eq!(status["state"], "failed");

@@ -105,7 +105,7 @@ fn inspect_eval(dir: &Path, out: &Path) -> (Value, Value) {
 /// Renders and inspects a faulty short row of every family (truth checks,
 /// inspect runs and reports every emitter).
 #[test]
-#[ignore = "fails today: orchard inspect exits 2 on a trellis/drift row rendered with --no-clear (\"no clear run, and the baseline shows no along-row wetting pattern\"); issue 12"]
+#[ignore = "fails today: orchard inspect exits 3 on a trellis/drift row rendered with --no-clear (\"no clear run, and the baseline shows no along-row wetting pattern\"); issue 12"]
 fn every_family_renders_consistent_truth_and_inspects() {
     for (k, family) in FAMILIES.iter().enumerate() {
         for (scenario, seed, extra) in [
@@ -176,7 +176,7 @@ fn family_renders_are_seeded_and_unknown_families_fail() {
 
 /// A clean row of any family: `inspect` never calls a fault (inconclusive is allowed).
 #[test]
-#[ignore = "fails today: orchard inspect exits 2 (row not inspected) on trellis/drift clean rows rendered with --no-clear; issue 12"]
+#[ignore = "fails today: orchard inspect exits 3 (row not inspected) on trellis/drift clean rows rendered with --no-clear; issue 12"]
 fn clean_rows_of_every_family_get_no_fault_call() {
     let mut failures = Vec::new();
     for family in ["orchard", "trellis", "drift"] {

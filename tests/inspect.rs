@@ -221,7 +221,7 @@ fn a_row_with_a_missing_video_is_reported_and_batch_exits_2() {
     ]);
     assert_eq!(
         out.status.code(),
-        Some(2),
+        Some(3),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );

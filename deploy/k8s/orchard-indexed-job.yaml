@@ -7,7 +7,7 @@
 #   kubectl apply -f orchard-pvc.yaml            # once; copy the flights into /data/flights
 #   kubectl apply -f orchard-indexed-job.yaml
 #   kubectl wait --for=condition=Complete --timeout=24h job/orchard-batch
-#   kubectl apply -f orchard-merge-job.yaml      # summary.json, report.csv; exit 2 names failed/missing flights
+#   kubectl apply -f orchard-merge-job.yaml      # summary.json, report.csv; exit 3 names failed/missing flights
 #
 # Re-applying the Job after `kubectl delete job orchard-batch` resumes: complete
 # flights in /data/out are skipped. Validated against the Kubernetes 1.33 and
@@ -47,13 +47,13 @@ spec:
             - name: ORCHARD_SHARDS
               value: "4"
           command: ["/bin/sh", "-c"]
-          # Exit 2 (some flight failed; its reason is in its status.json) is the
+          # Exit 3 (some flight failed; its reason is in its status.json) is the
           # shard's normal end: the merge Job reports it. Other codes fail the pod.
           args:
             - >-
               orchard batch /data/flights --out /data/out
               --shard "${JOB_COMPLETION_INDEX}/${ORCHARD_SHARDS}";
-              rc=$?; if [ "$rc" -eq 2 ]; then exit 0; fi; exit "$rc"
+              rc=$?; if [ "$rc" -eq 3 ]; then exit 0; fi; exit "$rc"
           resources:
             # BENCHMARKS.md, "Batch at scale": 2 cores busy, peak RSS under 1 GiB per 300 ft row.
             requests:

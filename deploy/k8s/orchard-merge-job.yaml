@@ -1,6 +1,6 @@
 # The merge of an `orchard batch` Indexed Job (README "Running at scale"):
 # apply it once job/orchard-batch is Complete. It writes /data/out/summary.json
-# and /data/out/report.csv; the pod exits 2 (and the Job fails, without retry)
+# and /data/out/report.csv; the pod exits 3 (and the Job fails, without retry)
 # when a flight failed or is missing, naming it in the pod's log.
 apiVersion: batch/v1
 kind: Job

@@ -4,7 +4,7 @@
 #   sbatch --dependency=afterany:<array job id> orchard-merge.sbatch /shared/run
 #
 # `afterany` runs it when every array task has ended, however it ended, so a
-# failed or cancelled shard is reported (exit 2, naming the missing flights in
+# failed or cancelled shard is reported (exit 3, naming the missing flights in
 # this job's log and in summary.json) instead of leaving the merge pending.
 #SBATCH --job-name=orchard-merge
 #SBATCH --cpus-per-task=1

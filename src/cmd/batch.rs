@@ -17,8 +17,9 @@ use super::util::print_json;
 pub const EXIT_CODES: &str = "\
 Exit status:
   0  every flight is complete and ok
-  1  usage or setup error (bad flag, missing input, output not writable)
-  2  the run finished, but a flight failed, has failed rows, or is missing (named on stderr)";
+  1  setup error (missing input, output not writable)
+  2  usage error (bad flag or argument)
+  3  the run finished, but a flight failed, has failed rows, or is missing (named on stderr)";
 
 /// Arguments of `orchard batch`.
 #[derive(clap::Args)]
@@ -170,7 +171,7 @@ fn run_shard(args: BatchArgs) -> anyhow::Result<ExitCode> {
     if args.shard.is_some() {
         // One shard of many: the merge job combines them.
         return Ok(if not_ok > 0 {
-            ExitCode::from(2)
+            ExitCode::from(super::util::EXIT_SOME_FAILED)
         } else {
             ExitCode::SUCCESS
         });
@@ -180,7 +181,7 @@ fn run_shard(args: BatchArgs) -> anyhow::Result<ExitCode> {
 }
 
 /// Merges `dir`, prints a line per flight (only the not-ok ones unless
-/// `every_flight`) and the totals, and returns 0, or 2 naming the problems.
+/// `every_flight`) and the totals, and returns 0, or 3 naming the problems.
 fn run_merge(dir: &Path, json: bool, every_flight: bool) -> anyhow::Result<ExitCode> {
     let summary: Summary = batch::merge(dir)?;
     if json {
@@ -215,6 +216,6 @@ fn run_merge(dir: &Path, json: bool, every_flight: bool) -> anyhow::Result<ExitC
         Ok(ExitCode::SUCCESS)
     } else {
         eprintln!("batch: not ok: {}", problems.join(", "));
-        Ok(ExitCode::from(2))
+        Ok(ExitCode::from(super::util::EXIT_SOME_FAILED))
     }
 }

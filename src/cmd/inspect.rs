@@ -226,7 +226,7 @@ pub fn run_inspect(args: InspectArgs) -> anyhow::Result<ExitCode> {
             report.rows.len(),
             failed.join(", ")
         );
-        return Ok(ExitCode::from(2));
+        return Ok(ExitCode::from(super::util::EXIT_SOME_FAILED));
     }
     Ok(ExitCode::SUCCESS)
 }

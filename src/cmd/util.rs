@@ -9,6 +9,12 @@ use std::path::Path;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 
+/// Exit code of a run that completed but where some rows or flights failed or
+/// are missing (`inspect`, `batch`, `batch merge`): the outputs are written and
+/// the failures named on stderr. 1 is an error that stopped the run, 2 a usage
+/// error (clap's own code).
+pub const EXIT_SOME_FAILED: u8 = 3;
+
 /// Prints one JSON object on stdout (the `--json` contract of FORMATS.md section 5).
 pub fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
     let s = serde_json::to_string_pretty(value).context("serialising JSON output")?;
