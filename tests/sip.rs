@@ -309,3 +309,52 @@ fn without_json_sip_and_segway_print_tables() {
     ]);
     assert!(out.starts_with("spshi: smallest feasible period"), "{out}");
 }
+
+// Issue 18: the friction elements of the "What sets the size of the reduction"
+// table (controls/REPRODUCTION.md) are reachable from the CLI.
+#[test]
+fn sip_friction_flags_reach_the_model() {
+    let inner = |v: &Value| v["segments"][0]["x_abs_avg_mm"].as_f64().unwrap_or(f64::NAN);
+    let base = json(&["sip", "simulate", "--json"]);
+    // The flags' defaults are the library's: the same run to the last digit.
+    let same = json(&[
+        "sip",
+        "simulate",
+        "--json",
+        "--static-friction-ratio",
+        "1",
+        "--stribeck-velocity",
+        "0",
+        "--dead-zone",
+        "0",
+    ]);
+    assert_eq!(base["segments"], same["segments"]);
+    // A Stribeck curve (F_s/F_c 1.5, v_s 10 mm/s) and a dead zone both enlarge
+    // the friction limit cycle; the figures are the table's rows.
+    let stribeck = json(&[
+        "sip",
+        "simulate",
+        "--json",
+        "--static-friction-ratio",
+        "1.5",
+        "--stribeck-velocity",
+        "0.01",
+    ]);
+    let dz = json(&["sip", "simulate", "--json", "--dead-zone", "0.3"]);
+    assert!(inner(&stribeck) > inner(&base) && inner(&dz) > inner(&base));
+    for (v, x_mm, best_pct) in [(&stribeck, 22.73, 63.9), (&dz, 21.55, 52.9)] {
+        assert!((inner(v) - x_mm).abs() < 0.01, "{}", inner(v));
+        let best = v["best_reduction_pct"].as_f64().unwrap_or(f64::NAN);
+        assert!((best - best_pct).abs() < 0.1, "{best}");
+    }
+    for args in [
+        ["--static-friction-ratio", "0.5"],
+        ["--stribeck-velocity", "-0.01"],
+        ["--dead-zone", "nan"],
+    ] {
+        let out = run(&["sip", "simulate", args[0], args[1]]);
+        assert_eq!(out.status.code(), Some(1), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+    }
+}

@@ -177,6 +177,18 @@ struct SipSimOpts {
     /// Duty cycles of the dual-loop segments.
     #[arg(long, value_delimiter = ',', default_values_t = sip::PROTOCOL_DUTIES.to_vec(), allow_hyphen_values = true)]
     duties: Vec<f64>,
+    /// Stiction: static over kinetic (Coulomb) cart friction F_s / F_c (>= 1; 1 = the
+    /// study's pure Coulomb model). A stuck cart breaks away only above F_s.
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    static_friction_ratio: f64,
+    /// Stribeck velocity v_s in m/s (>= 0): the friction limit falls from F_s to F_c as
+    /// F_c + (F_s - F_c) exp(-(v / v_s)^2); 0 = F_s acts only while the cart is stuck.
+    #[arg(long, default_value_t = 0.0, value_name = "M_PER_S", allow_hyphen_values = true)]
+    stribeck_velocity: f64,
+    /// Amplifier/motor dead zone in V (>= 0): commands below it give no force, larger
+    /// ones lose it (u - dz sgn u).
+    #[arg(long, default_value_t = 0.0, value_name = "V", allow_hyphen_values = true)]
+    dead_zone: f64,
 }
 
 /// Runs `orchard sip`.
@@ -245,6 +257,9 @@ fn sip_config(opts: &SipSimOpts, hold: Hold, period: f64) -> SipConfig {
         segment_s: opts.segment,
         duties: opts.duties.clone(),
         applied_amplitude: opts.amplitude.into(),
+        static_friction_ratio: opts.static_friction_ratio,
+        stribeck_velocity_m_s: opts.stribeck_velocity,
+        dead_zone_v: opts.dead_zone,
         ..SipConfig::default()
     };
     cfg.params.mu = opts.mu;
