@@ -41,6 +41,21 @@ use serde::{Deserialize, Serialize};
 use crate::Error;
 use crate::kinds::{Direction, EmitterKind, FT_PER_M, Palette, SprayPolarity};
 
+/// The longest row a manifest may describe, feet (about 3 km; orchard rows are
+/// a few hundred to about 2 000 ft). Every emitter position and `start_ft` must
+/// lie within `±MAX_ROW_LENGTH_FT`.
+pub const MAX_ROW_LENGTH_FT: f64 = 10_000.0;
+/// The most emitters one row may have (a Spinner every 3 ft over
+/// [`MAX_ROW_LENGTH_FT`] is 3 334). Checked before any emitter list is built,
+/// so `count = 1000000000` is a one-line error, not a 32 GB allocation.
+pub const MAX_EMITTERS_PER_ROW: usize = 5_000;
+/// The most rows one manifest may have.
+pub const MAX_ROWS: usize = 10_000;
+/// The largest camera-to-canopy distance, feet (far above any legal drone altitude).
+pub const MAX_STANDOFF_FT: f64 = 1_000.0;
+/// Two emitters closer than this along the row are at the same position, feet.
+const SAME_POSITION_FT: f64 = 1e-6;
+
 /// `[camera]` of a manifest.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -249,13 +264,26 @@ fn length_ft(ctx: &str, name: &str, ft: Option<f64>, m: Option<f64>) -> Result<O
     Ok(v)
 }
 
+/// Refuses a row position beyond [`MAX_ROW_LENGTH_FT`].
+fn within_row(ctx: &str, name: &str, ft: f64) -> Result<(), Error> {
+    if ft.abs() > MAX_ROW_LENGTH_FT {
+        return Err(invalid(format!(
+            "{ctx}: `{name}` = {ft} ft is beyond the {MAX_ROW_LENGTH_FT} ft a row may reach"
+        )));
+    }
+    Ok(())
+}
+
 impl Manifest {
     /// Parses and validates a manifest from TOML text.
     ///
     /// # Errors
     /// [`Error::ManifestSyntax`] for TOML errors and unknown or missing fields (the
     /// message names the field), [`Error::InvalidManifest`] for values that make no
-    /// sense (both `_ft` and `_m`, non-positive standoff, duplicate ids, no emitters...).
+    /// sense (both `_ft` and `_m`, non-positive standoff, duplicate ids or emitter
+    /// positions, no emitters...) or exceed the limits ([`MAX_EMITTERS_PER_ROW`],
+    /// [`MAX_ROW_LENGTH_FT`], [`MAX_ROWS`], [`MAX_STANDOFF_FT`]), checked before
+    /// anything is allocated per emitter.
     pub fn from_toml_str(text: &str) -> Result<Self, Error> {
         let raw: RawManifest = toml::from_str(text).map_err(|e| Error::ManifestSyntax {
             message: e.to_string().trim_end().replace('\n', " "),
@@ -304,7 +332,17 @@ impl Manifest {
         if raw.rows.is_empty() {
             return Err(invalid("the manifest has no [[row]]"));
         }
+        if raw.rows.len() > MAX_ROWS {
+            return Err(invalid(format!(
+                "{} rows is more than the {MAX_ROWS} a manifest may have",
+                raw.rows.len()
+            )));
+        }
         let mut row_ids = HashSet::new();
+        // Lower-cased ids: "A" and "a" would share a folder on a case-insensitive
+        // file system (macOS, Windows), so they are refused.
+        let mut folded_ids: std::collections::HashMap<String, String> =
+            std::collections::HashMap::new();
         let mut rows = Vec::with_capacity(raw.rows.len());
         for r in raw.rows {
             let ctx = format!("row {:?}", r.id);
@@ -314,16 +352,23 @@ impl Manifest {
             if !row_ids.insert(r.id.clone()) {
                 return Err(invalid(format!("{ctx}: duplicate row id")));
             }
+            if let Some(other) = folded_ids.insert(r.id.to_lowercase(), r.id.clone()) {
+                return Err(invalid(format!(
+                    "{ctx}: differs from row {other:?} only in letter case (their output \
+                     folders would collide on a case-insensitive file system); rename one"
+                )));
+            }
             let standoff_ft = length_ft(&ctx, "standoff", r.standoff_ft, r.standoff_m)?
                 .ok_or_else(|| {
                     invalid(format!("{ctx}: missing `standoff_ft` (or `standoff_m`)"))
                 })?;
-            if standoff_ft <= 0.0 {
+            if standoff_ft <= 0.0 || standoff_ft > MAX_STANDOFF_FT {
                 return Err(invalid(format!(
-                    "{ctx}: standoff must be positive, got {standoff_ft} ft"
+                    "{ctx}: standoff must be in (0, {MAX_STANDOFF_FT}] ft, got {standoff_ft} ft"
                 )));
             }
             let start_ft = length_ft(&ctx, "start", r.start_ft, r.start_m)?.unwrap_or(0.0);
+            within_row(&ctx, "start", start_ft)?;
             let emitters = match (r.layout, r.emitters) {
                 (Some(_), Some(_)) => {
                     return Err(invalid(format!(
@@ -353,6 +398,17 @@ impl Manifest {
                     if l.count == 0 {
                         return Err(invalid(format!("{lctx}: count must be at least 1")));
                     }
+                    within_row(&lctx, "first", first_ft)?;
+                    // The last emitter's position, computed without building the list.
+                    let last_ft = first_ft + spacing_ft * (l.count - 1) as f64;
+                    if l.count > MAX_EMITTERS_PER_ROW || last_ft.abs() > MAX_ROW_LENGTH_FT {
+                        return Err(invalid(format!(
+                            "{lctx}: count = {} emitters every {spacing_ft} ft would reach \
+                             {last_ft} ft; a row has at most {MAX_EMITTERS_PER_ROW} emitters \
+                             within {MAX_ROW_LENGTH_FT} ft",
+                            l.count
+                        )));
+                    }
                     Emitters::Layout(Layout {
                         first_ft,
                         spacing_ft,
@@ -363,6 +419,13 @@ impl Manifest {
                 (None, Some(list)) => {
                     if list.is_empty() {
                         return Err(invalid(format!("{ctx}: [[row.emitters]] is empty")));
+                    }
+                    if list.len() > MAX_EMITTERS_PER_ROW {
+                        return Err(invalid(format!(
+                            "{ctx}: {} [[row.emitters]] is more than the {MAX_EMITTERS_PER_ROW} \
+                             a row may have",
+                            list.len()
+                        )));
                     }
                     let mut ids = HashSet::new();
                     let mut out = Vec::with_capacity(list.len());
@@ -379,10 +442,24 @@ impl Manifest {
                                     ))
                                 },
                             )?;
+                        within_row(&ectx, "position", position_ft)?;
                         out.push(EmitterSpec {
                             id: e.id,
                             position_ft,
                         });
+                    }
+                    // Two emitters at one position would both be reported for
+                    // one place on the canopy: refuse them, naming both.
+                    let mut by_position: Vec<&EmitterSpec> = out.iter().collect();
+                    by_position.sort_by(|a, b| a.position_ft.total_cmp(&b.position_ft));
+                    if let Some(w) = by_position
+                        .windows(2)
+                        .find(|w| w[1].position_ft - w[0].position_ft < SAME_POSITION_FT)
+                    {
+                        return Err(invalid(format!(
+                            "{ctx}: emitters {:?} and {:?} are both at {} ft (duplicate position)",
+                            w[0].id, w[1].id, w[0].position_ft
+                        )));
                     }
                     Emitters::Explicit(out)
                 }

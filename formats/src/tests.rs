@@ -136,3 +136,127 @@ fn the_example_manifest_parses() -> Result<(), Box<dyn std::error::Error>> {
     assert!((m.rows[1].standoff_ft - 6.0 / 0.3048).abs() < 1e-9);
     Ok(())
 }
+
+// See: issue 16, items 2 and 8: limits checked before any per-emitter allocation,
+// duplicate positions and case-colliding row ids named.
+#[test]
+fn limits_are_checked_before_allocating() {
+    for (from, to, needle) in [
+        ("count = 13", "count = 1000000000", "at most 5000 emitters"),
+        ("count = 13", "count = 5001", "at most 5000 emitters"),
+        ("spacing_ft = 6.0", "spacing_ft = 1e6", "would reach"),
+        ("first_ft = 3.0", "first_ft = 1e300", "beyond"),
+        ("start_ft = 0.0", "start_ft = -20000.0", "beyond"),
+        ("standoff_ft = 20.0", "standoff_ft = 1e9", "standoff"),
+        ("position_ft = 4.5", "position_ft = 1e12", "beyond"),
+        ("position_ft = 4.5", "position_ft = nan", "finite"),
+        ("standoff_ft = 20.0", "standoff_ft = inf", "finite"),
+    ] {
+        let text = MANIFEST.replacen(from, to, 1);
+        assert_ne!(text, MANIFEST, "{from}");
+        let t0 = std::time::Instant::now();
+        let err = Manifest::from_toml_str(&text).expect_err(to);
+        assert!(err.to_string().contains(needle), "{to}: {err}");
+        assert!(!err.to_string().contains('\n'), "{to}: one line: {err}");
+        // No list of a billion emitters was built on the way to the error.
+        assert!(t0.elapsed().as_secs_f64() < 1.0, "{to}: {:?}", t0.elapsed());
+    }
+    // The limits themselves are accepted: 1667 Hadar manifolds over 10 000 ft.
+    let text = MANIFEST.replacen("count = 13", "count = 1667", 1);
+    let m = Manifest::from_toml_str(&text).expect("at the limit");
+    assert_eq!(m.rows[0].emitter_positions().len(), 1667);
+}
+
+#[test]
+fn duplicate_positions_and_case_colliding_ids_are_named() {
+    // B1 at 0.4572 m = 1.5 ft; move B2 onto it.
+    let text = MANIFEST.replacen("position_ft = 4.5", "position_ft = 1.5", 1);
+    let err = Manifest::from_toml_str(&text).expect_err("duplicate position");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("\"B1\"") && msg.contains("\"B2\"") && msg.contains("duplicate position"),
+        "{msg}"
+    );
+    let text = MANIFEST.replacen("id = \"B\"", "id = \"a\"", 1);
+    let err = Manifest::from_toml_str(&text).expect_err("case collision");
+    assert!(err.to_string().contains("letter case"), "{err}");
+}
+
+/// Random inputs for the manifest parser (issue 16, item 5). The default case
+/// count keeps this to about a second; run longer with
+/// `PROPTEST_CASES=100000 cargo test -p orchard-formats fuzz`.
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// TOML scalars that stress validation: huge, negative, non-finite, wrong types.
+    fn scalar() -> impl Strategy<Value = String> {
+        prop_oneof![
+            any::<i64>().prop_map(|x| x.to_string()),
+            any::<u64>().prop_map(|x| x.to_string()),
+            any::<f64>().prop_map(|x| format!("{x:e}")),
+            Just("nan".to_string()),
+            Just("-inf".to_string()),
+            Just("1e308".to_string()),
+            "[a-zA-Z0-9_./ -]{0,12}".prop_map(|s| format!("{s:?}")),
+            Just("[]".to_string()),
+            Just("{}".to_string()),
+        ]
+    }
+
+    /// Checks what a successful parse promises: bounded, finite, sorted emitters.
+    fn check_ok(m: &Manifest) {
+        assert!(m.rows.len() <= manifest::MAX_ROWS);
+        for r in &m.rows {
+            let e = r.emitter_positions();
+            assert!(!e.is_empty() && e.len() <= manifest::MAX_EMITTERS_PER_ROW);
+            assert!(e.windows(2).all(|w| w[0].position_ft <= w[1].position_ft));
+            assert!(
+                e.iter()
+                    .all(|x| x.position_ft.abs() <= manifest::MAX_ROW_LENGTH_FT)
+            );
+            assert!(r.standoff_ft > 0.0 && r.standoff_ft.is_finite());
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+        /// Any text: an error or a valid manifest, never a panic.
+        #[test]
+        fn any_text_is_handled(text in "\\PC{0,400}") {
+            if let Ok(m) = Manifest::from_toml_str(&text) {
+                check_ok(&m);
+            }
+        }
+
+        /// The example with one value replaced, a line dropped or a line doubled.
+        #[test]
+        fn mutated_manifests_are_handled(
+            line in 0usize..64,
+            value in scalar(),
+            op in 0u8..3,
+        ) {
+            let lines: Vec<&str> = MANIFEST.lines().collect();
+            let i = line % lines.len();
+            let mut out: Vec<String> = lines.iter().map(|l| (*l).to_string()).collect();
+            match op {
+                0 => {
+                    if let Some((k, _)) = lines[i].split_once('=') {
+                        out[i] = format!("{k}= {value}");
+                    }
+                }
+                1 => {
+                    out.remove(i);
+                }
+                _ => out.insert(i, lines[i].to_string()),
+            }
+            let text = out.join("\n");
+            let t0 = std::time::Instant::now();
+            if let Ok(m) = Manifest::from_toml_str(&text) {
+                check_ok(&m);
+            }
+            prop_assert!(t0.elapsed().as_secs_f64() < 1.0, "slow: {text}");
+        }
+    }
+}

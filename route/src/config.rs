@@ -298,6 +298,12 @@ impl OrchardConfig {
                     if b.rows == Some(0) {
                         return bad(&format!("block {}: rows", b.id), "must be >= 1");
                     }
+                    if b.rows.is_some_and(|n| n > MAX_ROWS_PER_BLOCK) {
+                        return bad(
+                            &format!("block {}: rows", b.id),
+                            &format!("must be at most {MAX_ROWS_PER_BLOCK}"),
+                        );
+                    }
                 }
                 (false, true) => {}
             }
@@ -366,6 +372,9 @@ impl OrchardConfig {
         Ok(())
     }
 }
+
+/// The most rows one `[[block]]` may have; checked before the rows are built.
+pub const MAX_ROWS_PER_BLOCK: usize = 10_000;
 
 fn check_latlon(field: &str, p: &LatLon) -> Result<(), Error> {
     if !(p.lat.is_finite() && p.lat.abs() <= 85.0 && p.lon.is_finite() && p.lon.abs() <= 180.0) {
@@ -454,5 +463,68 @@ mod tests {
             .map(|e| e.to_string())
             .unwrap_or_default();
         assert!(err.contains("reserve_min"), "{err}");
+    }
+}
+
+/// Random ORCHARD.toml inputs (issue 16, item 5): an error or a valid orchard,
+/// never a panic or a hang. About a second with the default case count; run
+/// longer with `PROPTEST_CASES=100000 cargo test -p orchard-route fuzz`.
+#[cfg(test)]
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    const EXAMPLE: &str = include_str!("../data/ORCHARD.toml");
+
+    fn scalar() -> impl Strategy<Value = String> {
+        prop_oneof![
+            any::<i64>().prop_map(|x| x.to_string()),
+            any::<f64>().prop_map(|x| format!("{x:e}")),
+            Just("nan".to_string()),
+            Just("inf".to_string()),
+            Just("1000000000".to_string()),
+            Just("1e-300".to_string()),
+            "[a-zA-Z0-9_./ -]{0,12}".prop_map(|s| format!("{s:?}")),
+            Just("{ lat = 91.0, lon = 0.0 }".to_string()),
+            Just("{ lat = 42.8735, lon = -85.2590 }".to_string()),
+        ]
+    }
+
+    fn handled(text: &str) -> Result<(), TestCaseError> {
+        let t0 = std::time::Instant::now();
+        if let Ok(cfg) = OrchardConfig::from_toml(text, "ORCHARD.toml") {
+            // No rows_geojson file exists in this folder: an error, not a panic.
+            if let Ok(o) = crate::Orchard::new(cfg, std::path::Path::new("/nonexistent")) {
+                for r in &o.rows {
+                    prop_assert!(
+                        r.sections >= 1 && r.sections <= crate::model::MAX_SECTIONS_PER_ROW
+                    );
+                    prop_assert!(r.line.length_ft() <= crate::model::MAX_ROW_LENGTH_FT);
+                }
+            }
+        }
+        prop_assert!(t0.elapsed().as_secs_f64() < 2.0, "slow: {text}");
+        Ok(())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+        #[test]
+        fn any_text_is_handled(text in "\\PC{0,300}") {
+            handled(&text)?;
+        }
+
+        #[test]
+        fn mutated_orchards_are_handled(line in 0usize..64, value in scalar(), drop in any::<bool>()) {
+            let mut lines: Vec<String> = EXAMPLE.lines().map(str::to_string).collect();
+            let i = line % lines.len();
+            if drop {
+                lines.remove(i);
+            } else if let Some((k, _)) = lines[i].split_once('=') {
+                lines[i] = format!("{k}= {value}");
+            }
+            handled(&lines.join("\n"))?;
+        }
     }
 }

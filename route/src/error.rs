@@ -61,6 +61,12 @@ pub enum Error {
         /// The tool (e.g. `Litchi`).
         tool: &'static str,
     },
+    /// A spray file for `inline detect` has no sample at all (only a header).
+    #[error("the {input} spray has no samples (only a header): nothing to compare")]
+    NoSamples {
+        /// `"baseline"` or `"inspection"`.
+        input: &'static str,
+    },
     /// A geodesic computation got a degenerate input (e.g. a row whose two ends coincide).
     #[error("geodesy: {0}")]
     Geodesy(String),

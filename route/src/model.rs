@@ -150,13 +150,31 @@ impl Orchard {
                     });
                 };
                 let len = line.length_ft();
+                // The same limit as a flight manifest's rows (FORMATS.md section 1).
+                if len > MAX_ROW_LENGTH_FT {
+                    return Err(Error::InvalidConfig {
+                        field: format!("block {}: row {id}", b.id),
+                        reason: format!(
+                            "row is {len:.0} ft long; a row may be at most {MAX_ROW_LENGTH_FT} ft"
+                        ),
+                    });
+                }
+                let sections_f = (len / section_length_ft - 1e-9).ceil().max(1.0);
+                if sections_f > f64::from(MAX_SECTIONS_PER_ROW) {
+                    return Err(Error::InvalidConfig {
+                        field: format!("block {}: tree_spacing_ft", b.id),
+                        reason: format!(
+                            "row {id} would have {sections_f:.0} sections; at most {MAX_SECTIONS_PER_ROW}"
+                        ),
+                    });
+                }
                 if rows.iter().any(|r: &Row| r.id == id) {
                     return Err(Error::InvalidConfig {
                         field: format!("block {}: row_prefix", b.id),
                         reason: format!("row id {id} is used twice; row ids must be unique"),
                     });
                 }
-                let sections = (len / section_length_ft - 1e-9).ceil().max(1.0) as u32;
+                let sections = sections_f as u32;
                 rows.push(Row {
                     id,
                     block: b.id.clone(),
@@ -181,6 +199,11 @@ impl Orchard {
         self.rows.iter().position(|r| r.id == id)
     }
 }
+
+/// The longest row (ft): the flight manifest's limit.
+pub use orchard_formats::manifest::MAX_ROW_LENGTH_FT;
+/// The most sections one row may have (checked before any per-section work).
+pub const MAX_SECTIONS_PER_ROW: u32 = 10_000;
 
 /// Shortest row (ft): a row must have a direction.
 const MIN_ROW_FT: f64 = 1.0;

@@ -312,3 +312,56 @@ mod tests {
         Ok(())
     }
 }
+
+/// Random FLOW.csv inputs for the reader and the detector (issue 16, item 5):
+/// an error naming the file or a result, never a panic. About a second with the
+/// default case count; `PROPTEST_CASES=100000 cargo test -p orchard-route fuzz`
+/// runs longer.
+#[cfg(test)]
+mod fuzz {
+    use super::*;
+    use crate::inline::detect::{DetectConfig, detect};
+    use proptest::prelude::*;
+
+    fn cell() -> impl Strategy<Value = String> {
+        prop_oneof![
+            any::<f64>().prop_map(|x| x.to_string()),
+            (0u32..20).prop_map(|x| x.to_string()),
+            Just(String::new()),
+            Just("nan".to_string()),
+            Just("-inf".to_string()),
+            Just("\"a,b\"".to_string()),
+            "[A-C]{1,2}".prop_map(|s| s),
+            "\\PC{0,6}".prop_map(|s| s),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+        #[test]
+        fn any_text_is_handled(text in "\\PC{0,300}") {
+            let _ = read_flow_csv(&text, "flow.csv");
+            let _ = read_alarms_csv(&text, "alarms.csv");
+            let _ = read_truth_csv(&text, "truth.csv");
+        }
+
+        /// Well-formed header, random cells; whatever parses also goes through the detector.
+        #[test]
+        fn random_rows_are_handled(rows in proptest::collection::vec(proptest::collection::vec(cell(), 4), 0..60)) {
+            let mut text = String::from("time_s,row,section,voltage_v\n");
+            for r in &rows {
+                text += &r.join(",");
+                text.push('\n');
+            }
+            if let Ok(samples) = read_flow_csv(&text, "flow.csv") {
+                prop_assert!(samples.iter().all(|s| s.time_s.is_finite() && s.voltage_v.is_finite()));
+                let half = samples.len() / 2;
+                let r = detect(&samples[..half], &samples[half..], &DetectConfig::default());
+                if let Ok(alarms) = r {
+                    prop_assert!(alarms.iter().all(|a| (0.0..=1.0).contains(&a.score)));
+                }
+            }
+        }
+    }
+}

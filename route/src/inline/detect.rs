@@ -11,7 +11,13 @@
 //!    minus their median over the row's sections (the sensors age together and the
 //!    compressor's pressure is common to the row: this removes drift);
 //! 3. the flow change estimate `s = (x_L / var_L - x_D / var_D) / (1/var_L + 1/var_D)`,
-//!    the variances measured robustly (MAD) over all sections;
+//!    the variances measured robustly (MAD) over all sections. The weights are
+//!    bounded: a channel whose sections all agree exactly (zero spread, e.g. a
+//!    hand-made or coarsely timed file where every section has the same spray
+//!    duration) has an unmeasured noise, not a zero one, so it gets the other
+//!    channel's width; and neither channel gets more than [`MAX_WEIGHT_RATIO`]
+//!    times the other's weight (measured on the simulator the level channel has
+//!    0.38-0.44 of the weight, well inside the bound);
 //! 4. `low_flow` if `s < -threshold`, `high_flow` if `s > threshold`, `no_signal`
 //!    when either spray has too few samples (dead transmitter, or no flow at all)
 //!    or the inspection spray's sample rate is under half the healthy one.
@@ -107,6 +113,30 @@ impl Default for DetectConfig {
 /// Noise floors of the two log-ratios (relative), so a clean file cannot make them 0.
 const SIGMA_LEVEL_FLOOR: f64 = 0.01;
 const SIGMA_DURATION_FLOOR: f64 = 0.005;
+/// The largest ratio of the two channels' weights (inverse variances): neither
+/// the level nor the duration channel gets more than 4/5 of the combined weight.
+pub const MAX_WEIGHT_RATIO: f64 = 4.0;
+
+/// The noise widths `(sigma_level, sigma_duration)` used as weights, from the
+/// measured spreads (MAD-based sigmas, 0 when the sections all agree): a zero
+/// spread borrows the other channel's width (both zero: the larger floor for
+/// both), then the floors apply, then the ratio bound [`MAX_WEIGHT_RATIO`].
+fn channel_sigmas(level: f64, duration: f64) -> (f64, f64) {
+    let measured = |x: f64| x.is_finite() && x > 0.0;
+    let (l, d) = match (measured(level), measured(duration)) {
+        (true, true) => (level, duration),
+        (true, false) => (level, level),
+        (false, true) => (duration, duration),
+        (false, false) => {
+            let f = SIGMA_LEVEL_FLOOR.max(SIGMA_DURATION_FLOOR);
+            (f, f)
+        }
+    };
+    let (l, d) = (l.max(SIGMA_LEVEL_FLOOR), d.max(SIGMA_DURATION_FLOOR));
+    // Weight ratio (l/d)^2 bounded by MAX_WEIGHT_RATIO both ways.
+    let k = MAX_WEIGHT_RATIO.sqrt();
+    (l.max(d / k), d.max(l / k))
+}
 /// MAD to sigma for a normal distribution.
 const MAD_TO_SIGMA: f64 = 1.4826;
 
@@ -180,7 +210,10 @@ fn phi(z: f64) -> f64 {
 /// appearance) and section order.
 ///
 /// # Errors
-/// [`Error::InvalidConfig`] when `threshold` is not positive.
+/// [`Error::InvalidConfig`] when `threshold` is not positive;
+/// [`Error::NoSamples`] when `baseline` or `flow` has no sample at all (a
+/// header-only file: there is nothing to compare, which is not "no signal" in
+/// every section).
 pub fn detect(
     flow: &[FlowSample],
     baseline: &[FlowSample],
@@ -190,6 +223,14 @@ pub fn detect(
         return Err(Error::InvalidConfig {
             field: "threshold".into(),
             reason: "must be > 0".into(),
+        });
+    }
+    if baseline.is_empty() {
+        return Err(Error::NoSamples { input: "baseline" });
+    }
+    if flow.is_empty() {
+        return Err(Error::NoSamples {
+            input: "inspection",
         });
     }
     let mut rows = Vec::new();
@@ -246,8 +287,10 @@ pub fn detect(
         let mut a: Vec<f64> = v.iter().map(|x| x.abs()).collect();
         MAD_TO_SIGMA * median(&mut a)
     };
-    let sl = mad(norm.values().map(|x| x.0).collect()).max(SIGMA_LEVEL_FLOOR);
-    let sd = mad(norm.values().map(|x| x.1).collect()).max(SIGMA_DURATION_FLOOR);
+    let (sl, sd) = channel_sigmas(
+        mad(norm.values().map(|x| x.0).collect()),
+        mad(norm.values().map(|x| x.1).collect()),
+    );
     let (wl, wd) = (1.0 / (sl * sl), 1.0 / (sd * sd));
     let sigma_s = 1.0 / (wl + wd).sqrt();
     Ok(keys
@@ -347,6 +390,83 @@ mod tests {
                 .all(|x| x.status == Status::Ok)
         );
         Ok(())
+    }
+
+    /// A box-shaped spray: `level_v` for `duration_s` at 5 Hz, starting at `t0_s`.
+    fn boxed(row: &str, section: u32, t0_s: f64, duration_s: f64, level_v: f64) -> Vec<FlowSample> {
+        let n = (duration_s * 5.0).round() as u32;
+        (0..=n)
+            .map(|i| FlowSample {
+                time_s: t0_s + f64::from(i) * 0.2,
+                row: row.into(),
+                section,
+                voltage_v: level_v,
+            })
+            .collect()
+    }
+
+    // See: issue 16, item 8 (a zero-spread channel got the whole weight).
+    #[test]
+    fn a_zero_spread_duration_channel_does_not_outvote_the_level() -> Result<(), Error> {
+        // Every section sprays exactly 20 s in both files; section 4's level
+        // drops by 20 % (a plugged emitter in five): the duration channel says
+        // "no change" with zero spread and must not silence the level channel.
+        let gains = [6.0, 6.3, 5.8, 6.1, 5.9, 6.2, 6.05, 5.95, 6.15, 5.85];
+        let mut baseline = Vec::new();
+        let mut flow = Vec::new();
+        for (k, g) in (1u32..).zip(gains) {
+            let t0 = 30.0 * f64::from(k);
+            baseline.extend(boxed("A", k, t0, 20.0, g));
+            let level = if k == 4 { 0.8 * g } else { g };
+            flow.extend(boxed("A", k, t0, 20.0, level));
+        }
+        let a = detect(&flow, &baseline, &DetectConfig::default())?;
+        assert_eq!(a.len(), 10);
+        for x in &a {
+            let want = if x.section == 4 {
+                Status::LowFlow
+            } else {
+                Status::Ok
+            };
+            assert_eq!(x.status, want, "{x:?}");
+        }
+        // The weights stay bounded whatever the spreads.
+        for (l, d) in [
+            (0.0, 0.0),
+            (0.03, 0.0),
+            (0.0, 0.02),
+            (1.0, 1e-9),
+            (1e-9, 1.0),
+        ] {
+            let (sl, sd) = channel_sigmas(l, d);
+            let ratio = (sd / sl).powi(2);
+            assert!(
+                (1.0 / MAX_WEIGHT_RATIO - 1e-12..=MAX_WEIGHT_RATIO + 1e-12).contains(&ratio),
+                "{l} {d}: {ratio}"
+            );
+        }
+        Ok(())
+    }
+
+    // See: issue 16, item 8 (a header-only baseline gave no_signal everywhere).
+    #[test]
+    fn an_empty_spray_is_an_error_not_no_signal() {
+        let flow = boxed("A", 1, 0.0, 20.0, 6.0);
+        let r = detect(&flow, &[], &DetectConfig::default());
+        assert!(
+            matches!(r, Err(Error::NoSamples { input: "baseline" })),
+            "{r:?}"
+        );
+        let r = detect(&[], &flow, &DetectConfig::default());
+        assert!(
+            matches!(
+                r,
+                Err(Error::NoSamples {
+                    input: "inspection"
+                })
+            ),
+            "{r:?}"
+        );
     }
 
     /// The issue's targets on seeds this test was not tuned on (drawn from the time
