@@ -1,10 +1,23 @@
-//! Small numeric helpers of the classifier: NaN-aware box means, robust
-//! statistics and a robust straight-line fit.
+//! Small numeric helpers of the classifier: NaN-aware box means, a robust
+//! spread and a robust straight-line fit.
 //!
 //! Written by hand because they are a few lines each and must treat NaN
-//! (uncovered panorama pixels) as missing, which imageproc's filters do not.
+//! (uncovered panorama pixels) as missing, which imageproc's filters do not
+//! (its `box_filter` works on integer images and has no notion of a missing
+//! pixel). Medians and quantiles come from [`orchard_common::stats`].
 
 use ndarray::{Array2, ArrayView2};
+use orchard_common::stats::{Quantile::NearestRank, median};
+
+/// A normal distribution's standard deviation is this many times its median
+/// absolute deviation: `1 / Phi^-1(3/4)`.
+const MAD_TO_SIGMA: f64 = 1.4826;
+/// Tukey's biweight tuning constant: 95 % efficiency at the normal distribution.
+const TUKEY_C: f64 = 4.685;
+/// Floor of the residuals' robust sigma (a numerical guard for exact fits).
+const MIN_SIGMA: f64 = 1e-9;
+/// The weighted normal equations are singular below this relative determinant.
+const SINGULAR_REL: f64 = 1e-12;
 
 /// Mean of the finite values in the `(2 ry + 1) x (2 rx + 1)` box around every
 /// pixel (NaN where the box has none), through summed-area tables.
@@ -38,27 +51,13 @@ pub fn box_mean(a: ArrayView2<'_, f32>, rx: usize, ry: usize) -> Array2<f32> {
     })
 }
 
-/// The `q` quantile (0..1) of `v` (reordered in place); `None` when empty.
-pub fn quantile(v: &mut [f64], q: f64) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    let k = ((q.clamp(0.0, 1.0)) * (v.len() - 1) as f64).round() as usize;
-    let (_, x, _) = v.select_nth_unstable_by(k, f64::total_cmp);
-    Some(*x)
-}
-
-/// Median of `v` (reordered in place); `None` when empty.
-pub fn median(v: &mut [f64]) -> Option<f64> {
-    quantile(v, 0.5)
-}
-
-/// Median absolute deviation from the median, scaled to a normal standard deviation.
+/// Median absolute deviation from the median, scaled to a normal standard
+/// deviation (nearest-rank medians); `None` when `v` is empty.
 pub fn mad_sigma(v: &[f64]) -> Option<f64> {
     let mut c = v.to_vec();
-    let m = median(&mut c)?;
+    let m = median(&mut c, NearestRank)?;
     let mut d: Vec<f64> = v.iter().map(|x| (x - m).abs()).collect();
-    median(&mut d).map(|x| 1.4826 * x)
+    median(&mut d, NearestRank).map(|x| MAD_TO_SIGMA * x)
 }
 
 /// A fitted line `y = slope x + intercept` and the robust spread of its residuals.
@@ -75,12 +74,11 @@ pub struct LineFit {
 /// Tukey-biweight iteratively reweighted least squares of `y` on `x`, started
 /// from `init`. Points further than ~4.7 robust sigmas from the line get no weight.
 pub fn robust_line(x: &[f64], y: &[f64], init: (f64, f64), iterations: usize) -> Option<LineFit> {
-    const TUKEY_C: f64 = 4.685;
     let (mut a, mut b) = init;
     let mut sigma = 0.0;
     for _ in 0..iterations.max(1) {
         let r: Vec<f64> = x.iter().zip(y).map(|(xi, yi)| yi - (a * xi + b)).collect();
-        sigma = mad_sigma(&r)?.max(1e-9);
+        sigma = mad_sigma(&r)?.max(MIN_SIGMA);
         let c = TUKEY_C * sigma;
         let (mut sw, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
         for ((xi, yi), ri) in x.iter().zip(y).zip(&r) {
@@ -96,7 +94,7 @@ pub fn robust_line(x: &[f64], y: &[f64], init: (f64, f64), iterations: usize) ->
             sxy += wgt * xi * yi;
         }
         let den = sw * sxx - sx * sx;
-        if sw <= 0.0 || den.abs() < 1e-12 * sw * sw.max(1.0) {
+        if sw <= 0.0 || den.abs() < SINGULAR_REL * sw * sw.max(1.0) {
             break;
         }
         a = (sw * sxy - sx * sy) / den;
@@ -139,11 +137,10 @@ mod tests {
     }
 
     #[test]
-    fn quantiles() {
-        let mut v = vec![5.0, 1.0, 3.0, 2.0, 4.0];
-        assert_eq!(median(&mut v), Some(3.0));
-        assert_eq!(quantile(&mut v, 0.0), Some(1.0));
-        assert_eq!(quantile(&mut v, 1.0), Some(5.0));
-        assert_eq!(median(&mut []), None);
+    fn mad_sigma_of_known_samples() {
+        // Median 3, absolute deviations [2, 1, 0, 1, 2] -> MAD 1.
+        assert_eq!(mad_sigma(&[5.0, 1.0, 3.0, 2.0, 4.0]), Some(MAD_TO_SIGMA));
+        assert_eq!(mad_sigma(&[7.0; 4]), Some(0.0));
+        assert_eq!(mad_sigma(&[]), None);
     }
 }

@@ -122,7 +122,11 @@ pub(crate) fn evaluate_flight(dir: &Path, drop_clear: bool) -> Result<(Evaluatio
                 Ok(c) => {
                     if std::env::var("ORCHARD_GUSHER_STATS").is_ok() {
                         let mut pk: Vec<f64> = c.features.iter().map(|f| f.excess_peak).collect();
-                        let typical = super::filters::median(&mut pk).unwrap_or(0.0);
+                        let typical = orchard_common::stats::median(
+                            &mut pk,
+                            orchard_common::stats::Quantile::NearestRank,
+                        )
+                        .unwrap_or(0.0);
                         for (t, f) in truth.rows[0].emitters.iter().zip(&c.features) {
                             println!(
                                 "GS {} {} {:?} {:.3} {:.3}",

@@ -20,16 +20,30 @@
 //! classifier then sees the same quantities as with a clear run:
 //! `baseline - V` and `inspection - mapped V`.
 
-use super::filters::{median, robust_line};
-use super::{ZoneGeometry, covered_rows};
 use ndarray::ArrayView2;
+use orchard_common::stats::{Quantile::NearestRank, median};
+
+use super::filters::robust_line;
+use super::{
+    MIN_COVERED_ROWS, SAMPLE_COLUMNS, ZoneGeometry, covered_rows, middle_rows, radius_px,
+    wetting_profile,
+};
 
 /// How far the row's emitter comb is shifted to find the wetting pattern, feet.
 const COMB_SEARCH_FT: f64 = 1.5;
 /// Step of that shift, feet.
 const COMB_STEP_FT: f64 = 0.1;
-/// Relative scale errors of the stitch searched for the comb (± this, in steps of a tenth).
+/// Relative scale errors of the stitch searched for the comb (± this, in
+/// [`COMB_SCALE_STEPS`] steps either side).
 const COMB_SCALE_RANGE: f64 = 0.03;
+/// Steps of the comb's scale search on either side of the manifest scale.
+const COMB_SCALE_STEPS: i32 = 10;
+/// A unit's wetting reaches this many profile widths (beyond it the
+/// profile is below 1e-6 of its peak).
+const COMB_REACH_WIDTHS: f64 = 2.0;
+/// Variance below which a least-squares line's abscissa counts as constant
+/// (a numerical guard: the comb varies between 0 and 1).
+const MIN_SXX: f64 = 1e-12;
 /// Below this correlation with the emitter comb the baseline shows no wetting
 /// pattern to fit (sprayed rows rendered or simulated: 0.87 and more).
 const MIN_COMB_CORRELATION: f64 = 0.5;
@@ -53,15 +67,12 @@ pub(crate) struct DryReference {
 /// The summed along-row wetting profiles of units at `units_px`, capped at 1.
 pub(crate) fn comb(geo: ZoneGeometry, ft_per_px: f64, units_px: &[f64], x_px: f64) -> f64 {
     let width_px = geo.profile_width_ft / ft_per_px;
-    let reach_px = 2.0 * width_px;
+    let reach_px = COMB_REACH_WIDTHS * width_px;
     let lo = units_px.partition_point(|&u| u < x_px - reach_px);
     let sum: f64 = units_px[lo..]
         .iter()
         .take_while(|&&u| u <= x_px + reach_px)
-        .map(|&u| {
-            let r = (x_px - u) / width_px;
-            (-(r * r) * (r * r)).exp()
-        })
+        .map(|&u| wetting_profile((x_px - u) / width_px))
         .sum();
     sum.min(1.0)
 }
@@ -107,13 +118,13 @@ pub(crate) fn dry_reference(
 ) -> Option<DryReference> {
     let (h, w) = baseline.dim();
     let rows = covered_rows(baseline);
-    if rows.len() < 20 || nominal_px.is_empty() {
+    if rows.len() < MIN_COVERED_ROWS || nominal_px.is_empty() {
         return None;
     }
-    let step = (w / 1500).max(1);
+    let step = (w / SAMPLE_COLUMNS).max(1);
     let cols: Vec<usize> = (0..w).step_by(step).collect();
     // Along-row profile of the middle rows (canopy for sure).
-    let (lo, hi) = (rows[rows.len() * 3 / 10], rows[rows.len() * 7 / 10]);
+    let (lo, hi) = middle_rows(&rows);
     let along: Vec<f64> = cols
         .iter()
         .map(|&x| {
@@ -133,8 +144,8 @@ pub(crate) fn dry_reference(
     let centre = 0.5 * (nominal_px[0] + nominal_px[nominal_px.len() - 1]);
     let n_off = (COMB_SEARCH_FT / COMB_STEP_FT).round() as i64;
     let mut best = (0.0f64, nominal_px.to_vec());
-    for k_scale in -10..=10 {
-        let scale = 1.0 + COMB_SCALE_RANGE * f64::from(k_scale) / 10.0;
+    for k_scale in -COMB_SCALE_STEPS..=COMB_SCALE_STEPS {
+        let scale = 1.0 + COMB_SCALE_RANGE * f64::from(k_scale) / f64::from(COMB_SCALE_STEPS);
         for k_off in -n_off..=n_off {
             let off = k_off as f64 * COMB_STEP_FT / ft_per_px;
             let units: Vec<f64> = nominal_px
@@ -177,7 +188,7 @@ pub(crate) fn dry_reference(
             robust_line(&xs, &ys, init, FIT_ITERATIONS).map_or(f64::NAN, |f| f.intercept)
         })
         .collect();
-    let r = ((LEVEL_SMOOTH_FT / ft_per_px).round() as usize).max(1);
+    let r = radius_px(LEVEL_SMOOTH_FT, ft_per_px);
     let level: Vec<f32> = (0..h)
         .map(|y| {
             if !raw[y].is_finite() {
@@ -189,7 +200,7 @@ pub(crate) fn dry_reference(
                 .copied()
                 .filter(|v| v.is_finite())
                 .collect();
-            median(&mut v).map_or(f32::NAN, |m| m as f32)
+            median(&mut v, NearestRank).map_or(f32::NAN, |m| m as f32)
         })
         .collect();
     Some(DryReference {
@@ -204,7 +215,7 @@ fn least_squares(x: &[f64], y: &[f64]) -> (f64, f64) {
     let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
     let sxx: f64 = x.iter().map(|v| (v - mx) * (v - mx)).sum();
     let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
-    if sxx > 1e-12 {
+    if sxx > MIN_SXX {
         let a = sxy / sxx;
         (a, my - a * mx)
     } else {

@@ -2,12 +2,13 @@
 //! temperature field, through a simulated automatic gain (an unknown affine
 //! grey mapping per run), sensor noise and a few pixels of misregistration.
 
+use super::decide::{FALLBACK_SCORE_SCALE, abstain};
 use super::*;
 use ndarray::Array2;
 use orchard_datasets::scenario::Scenario;
 use orchard_datasets::scene::{Run, Scene};
-use orchard_formats::Verdict;
 use orchard_formats::{EmitterSpec, Palette};
+use orchard_formats::{Verdict, Zone};
 use rayon::prelude::*;
 
 /// A small deterministic generator (splitmix64) so the tests need no RNG crate.

@@ -1,0 +1,434 @@
+//! Stage 1: gain normalisation and the row's spray polarity.
+//!
+//! # Method
+//! The clear run (or, without one, the unsprayed level estimated from the
+//! baseline, see [`super::noclear`]) is mapped into each sprayed run's grey
+//! units by a robust line fit on the never-wet sky and ground rows; the
+//! spray effect of a run is its difference from that mapped reference. The
+//! sign of the baseline's effect over the middle (canopy) rows, read through
+//! the palette, is the row's polarity; its size against the fit's noise is
+//! the row's spray SNR and sets the polarity confidence.
+
+use ndarray::{Array2, ArrayView2, Zip};
+use orchard_common::stats::{Quantile::NearestRank, median};
+use orchard_formats::{Palette, SprayPolarity};
+
+use super::filters::{box_mean, robust_line};
+use super::{
+    MIN_COVERED_ROWS, RowInput, SAMPLE_COLUMNS, TINY, ZoneGeometry, bad, covered_rows, middle_rows,
+    noclear,
+};
+use crate::Error;
+
+/// Fraction of the covered rows at the top (sky) and bottom (ground) used as
+/// never-wet anchors of the gain normalisation.
+const SKY_ROWS_FRAC: f64 = 0.07;
+/// See [`SKY_ROWS_FRAC`].
+const GROUND_ROWS_FRAC: f64 = 0.04;
+/// Fewest anchor rows at either end, whatever the fractions give.
+const MIN_ANCHOR_ROWS: usize = 2;
+/// A panorama row is shared by two runs when both cover at least one in this
+/// many of its columns (the registered runs need not span the same heights).
+const SHARED_ROW_COLUMNS_DIV: usize = 5;
+/// Iterations of the robust (Tukey) anchor fit.
+const ANCHOR_FIT_ITERATIONS: usize = 8;
+/// Sky and ground medians of the reference closer than this (grey units)
+/// leave the gain undetermined.
+const MIN_ANCHOR_CONTRAST: f64 = 1e-6;
+/// The polarity confidence is `1 - exp(-snr / POLARITY_SNR_SCALE)`: 0.63 at
+/// three noise widths of canopy effect, 0.95 at nine.
+const POLARITY_SNR_SCALE: f64 = 3.0;
+/// Below this polarity confidence the baseline's spray is reported as weak.
+const WEAK_EFFECT_CONFIDENCE: f64 = 0.5;
+/// Without a clear run the polarity confidence is scaled by this (weaker evidence).
+const FALLBACK_CONFIDENCE: f64 = 0.8;
+/// ... and by this when the wetting pattern and the canopy level disagree.
+const FALLBACK_DISAGREE_CONFIDENCE: f64 = 0.3;
+
+/// A spray polarity read from one row, with how clear the evidence is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PolarityEstimate {
+    /// Cooling or warming.
+    pub polarity: SprayPolarity,
+    /// 0..1: the baseline's canopy effect in units of the normalisation noise, squashed.
+    pub confidence: f64,
+}
+
+/// A grey mapping `slope * grey + intercept` from one run's units into another's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct GreyMap {
+    /// Slope.
+    pub slope: f32,
+    /// Intercept, grey units of the target run.
+    pub intercept: f32,
+}
+
+impl GreyMap {
+    /// The identity map.
+    const IDENTITY: Self = Self {
+        slope: 1.0,
+        intercept: 0.0,
+    };
+
+    /// `grey` in the target run's units.
+    pub fn apply(self, grey: f32) -> f32 {
+        self.slope * grey + self.intercept
+    }
+}
+
+/// The normalised spray effects of a row, shared by polarity and classification.
+#[derive(Debug, Clone)]
+pub struct RowEffects {
+    /// `baseline - mapped clear`, baseline grey units (sign not yet applied).
+    pub(super) d_baseline: Array2<f32>,
+    /// `inspection - mapped clear`, inspection grey units.
+    pub(super) d_inspection: Array2<f32>,
+    /// Robust noise of the baseline's anchor fit, grey units.
+    pub(super) noise_baseline: f64,
+    /// The baseline's canopy effect in units of `noise_baseline` (the row's spray SNR).
+    pub snr: f64,
+    /// Clear grey -> baseline grey.
+    pub(super) map_baseline: GreyMap,
+    /// Clear grey -> inspection grey.
+    pub(super) map_inspection: GreyMap,
+    /// The row's own polarity reading.
+    pub polarity: PolarityEstimate,
+    /// Warnings from the normalisation.
+    pub warnings: Vec<String>,
+    /// Without a clear run: the unsprayed level of each panorama row estimated
+    /// from the baseline (baseline units), which stands in for the clear run.
+    pub(super) dry_level: Option<Vec<f32>>,
+}
+
+impl RowEffects {
+    /// Whether the row had no clear run and its unsprayed reference was
+    /// estimated from the baseline (weaker evidence: scores are lowered).
+    pub fn is_fallback(&self) -> bool {
+        self.dry_level.is_some()
+    }
+
+    /// The baseline's effect smoothed over `r_smooth` pixels, toward the water
+    /// temperature positive (`sign` from [`water_sign`]).
+    pub(super) fn smoothed_baseline(&self, sign: f32, r_smooth: usize) -> Array2<f32> {
+        box_mean(self.d_baseline.view(), r_smooth, r_smooth).mapv(|v| sign * v)
+    }
+}
+
+/// A run's difference from a mapped reference run.
+struct ReferenceDifference {
+    /// `run - mapped reference`, the run's grey units.
+    difference: Array2<f32>,
+    /// Robust spread of the anchor fit's residuals, the run's grey units.
+    noise: f64,
+    /// Reference grey -> run grey.
+    map: GreyMap,
+}
+
+/// Maps `reference` (a run never wet on sky and ground, named
+/// `reference_name` in messages) into `run`'s grey units by a robust line fit
+/// on the top (sky) and bottom (ground) rows; returns `run - mapped
+/// reference`, the fit's noise and the map.
+fn reference_difference(
+    row: &str,
+    what: &str,
+    reference_name: &str,
+    run: ArrayView2<'_, f32>,
+    reference: ArrayView2<'_, f32>,
+) -> Result<ReferenceDifference, Error> {
+    // Rows that both runs cover over a fair share of the row: the registered
+    // runs need not span the same heights.
+    let rows: Vec<usize> = (0..run.nrows())
+        .filter(|&y| {
+            let (r, c) = (run.row(y), reference.row(y));
+            let both = r
+                .iter()
+                .zip(c.iter())
+                .filter(|(a, b)| a.is_finite() && b.is_finite())
+                .count();
+            both * SHARED_ROW_COLUMNS_DIV >= run.ncols()
+        })
+        .collect();
+    if rows.len() < MIN_COVERED_ROWS {
+        return Err(bad(
+            row,
+            format!("the {what} and {reference_name} panoramas share too few rows"),
+        ));
+    }
+    let n_sky = ((rows.len() as f64 * SKY_ROWS_FRAC).ceil() as usize).max(MIN_ANCHOR_ROWS);
+    let n_ground = ((rows.len() as f64 * GROUND_ROWS_FRAC).ceil() as usize).max(MIN_ANCHOR_ROWS);
+    let w = run.ncols();
+    let step = (w / SAMPLE_COLUMNS).max(1);
+    let collect = |ys: &[usize]| {
+        let mut cx = Vec::new();
+        let mut cy = Vec::new();
+        for &y in ys {
+            for x in (0..w).step_by(step) {
+                let (c, r) = (reference[(y, x)], run[(y, x)]);
+                if c.is_finite() && r.is_finite() {
+                    cx.push(f64::from(c));
+                    cy.push(f64::from(r));
+                }
+            }
+        }
+        (cx, cy)
+    };
+    let (sx, sy) = collect(&rows[..n_sky]);
+    let (gx, gy) = collect(&rows[rows.len() - n_ground..]);
+    let too_few = || {
+        bad(
+            row,
+            format!("the {what} and {reference_name} panoramas barely overlap"),
+        )
+    };
+    let msx = median(&mut sx.clone(), NearestRank).ok_or_else(too_few)?;
+    let msy = median(&mut sy.clone(), NearestRank).ok_or_else(too_few)?;
+    let mgx = median(&mut gx.clone(), NearestRank).ok_or_else(too_few)?;
+    let mgy = median(&mut gy.clone(), NearestRank).ok_or_else(too_few)?;
+    if (mgx - msx).abs() < MIN_ANCHOR_CONTRAST {
+        return Err(bad(
+            row,
+            format!(
+                "sky and ground look alike in the {reference_name} run; cannot normalise the {what} gain"
+            ),
+        ));
+    }
+    let a0 = (mgy - msy) / (mgx - msx);
+    let b0 = msy - a0 * msx;
+    let (mut xs, mut ys) = (sx, sy);
+    xs.extend(gx);
+    ys.extend(gy);
+    let fit = robust_line(&xs, &ys, (a0, b0), ANCHOR_FIT_ITERATIONS).ok_or_else(too_few)?;
+    let map = GreyMap {
+        slope: fit.slope as f32,
+        intercept: fit.intercept as f32,
+    };
+    let mut difference = Array2::<f32>::from_elem(run.dim(), f32::NAN);
+    Zip::from(&mut difference)
+        .and(&run)
+        .and(&reference)
+        .for_each(|o, &r, &c| *o = r - map.apply(c));
+    Ok(ReferenceDifference {
+        difference,
+        noise: fit.sigma,
+        map,
+    })
+}
+
+/// The grey direction of "toward the water temperature" for a polarity and palette.
+pub(super) fn water_sign(polarity: SprayPolarity, palette: Palette) -> f32 {
+    let colder = polarity == SprayPolarity::Cooling;
+    let white_hot = palette == Palette::WhiteHot;
+    if colder == white_hot { -1.0 } else { 1.0 }
+}
+
+/// What the baseline's effect over the canopy says.
+struct CanopyReading {
+    /// The spray's direction.
+    polarity: SprayPolarity,
+    /// Median grey change of the middle rows from the unsprayed reference.
+    median_change: f64,
+}
+
+impl CanopyReading {
+    /// The row's spray SNR: the canopy change in units of `noise`.
+    fn snr(&self, noise: f64) -> f64 {
+        self.median_change.abs() / noise.max(TINY)
+    }
+}
+
+/// The spray polarity read from the baseline's effect `d_b` (grey change from
+/// the unsprayed reference) over the middle rows of the inspection (canopy for
+/// sure), and that median change.
+fn canopy_polarity(input: &RowInput<'_>, d_b: &Array2<f32>) -> Result<CanopyReading, Error> {
+    let rows = covered_rows(input.inspection);
+    if rows.is_empty() {
+        return Err(bad(input.id, "no canopy pixels"));
+    }
+    let (lo, hi) = middle_rows(&rows);
+    let mut mid: Vec<f64> = d_b
+        .slice(ndarray::s![lo..hi, ..])
+        .iter()
+        .filter(|v| v.is_finite())
+        .map(|&v| f64::from(v))
+        .collect();
+    let m = median(&mut mid, NearestRank).ok_or_else(|| bad(input.id, "no canopy pixels"))?;
+    // Grey moves toward the water: negative grey change with white-hot means colder.
+    let darker = m < 0.0;
+    let white_hot = input.palette == Palette::WhiteHot;
+    let polarity = if darker == white_hot {
+        SprayPolarity::Cooling
+    } else {
+        SprayPolarity::Warming
+    };
+    Ok(CanopyReading {
+        polarity,
+        median_change: m,
+    })
+}
+
+/// The polarity confidence of a row with spray SNR `snr` (clear run available).
+fn snr_confidence(snr: f64) -> f64 {
+    1.0 - (-snr / POLARITY_SNR_SCALE).exp()
+}
+
+/// The warning for a baseline whose spray hardly shows.
+fn weak_effect_warning(confidence: f64, snr: f64) -> Option<String> {
+    (confidence < WEAK_EFFECT_CONFIDENCE).then(|| {
+        format!(
+            "the baseline spray barely changed the canopy temperature (effect {snr:.1} x noise); \
+             faults may be missed"
+        )
+    })
+}
+
+/// Normalises the runs of a row against its clear run and reads the row's spray polarity.
+///
+/// Without a clear run (`input.clear` is `None`) the unsprayed canopy level of
+/// every panorama row is fitted from the baseline's along-row wetting pattern
+/// instead (see the module docs, "No clear run"); the result then says so
+/// ([`RowEffects::is_fallback`], a warning starting "no clear run") and carries
+/// a lower polarity confidence.
+///
+/// # Errors
+/// [`Error::BadPanoramas`] when the panoramas differ in size, the runs cannot
+/// be normalised (too little overlap, no sky/ground contrast), or, without a
+/// clear run, the baseline shows no wetting pattern along the row.
+pub fn row_effects(input: &RowInput<'_>) -> Result<RowEffects, Error> {
+    let dim = input.inspection.dim();
+    if input.baseline.dim() != dim || input.clear.is_some_and(|c| c.dim() != dim) {
+        return Err(bad(
+            input.id,
+            "the registered panoramas differ in size from the inspection panorama",
+        ));
+    }
+    if !(input.ft_per_px.is_finite() && input.ft_per_px > 0.0) {
+        return Err(bad(input.id, "ft_per_px must be a positive number"));
+    }
+    let Some(clear) = input.clear else {
+        return row_effects_without_clear(input);
+    };
+    let base = reference_difference(input.id, "baseline", "clear", input.baseline, clear)?;
+    let insp = reference_difference(input.id, "inspection", "clear", input.inspection, clear)?;
+    let reading = canopy_polarity(input, &base.difference)?;
+    let snr = reading.snr(base.noise);
+    let confidence = snr_confidence(snr);
+    let mut warnings = Vec::new();
+    warnings.extend(weak_effect_warning(confidence, snr));
+    Ok(RowEffects {
+        d_baseline: base.difference,
+        map_baseline: base.map,
+        map_inspection: insp.map,
+        d_inspection: insp.difference,
+        noise_baseline: base.noise,
+        snr,
+        polarity: PolarityEstimate {
+            polarity: reading.polarity,
+            confidence,
+        },
+        warnings,
+        dry_level: None,
+    })
+}
+
+/// [`row_effects`] of a row flown without a clear run: the unsprayed
+/// reference is estimated from the baseline (see [`noclear`]), the inspection
+/// is mapped into the baseline's units on sky and ground.
+fn row_effects_without_clear(input: &RowInput<'_>) -> Result<RowEffects, Error> {
+    let geo = ZoneGeometry::of(input.kind);
+    let nominal = input.nominal_columns();
+    let dry = noclear::dry_reference(input.baseline, geo, input.ft_per_px, &nominal).ok_or_else(
+        || {
+            bad(
+                input.id,
+                "no clear run, and the baseline shows no along-row wetting pattern to estimate \
+                 the unsprayed canopy from",
+            )
+        },
+    )?;
+    // Baseline grey -> inspection grey on the never-wet sky and ground rows.
+    let insp = reference_difference(
+        input.id,
+        "inspection",
+        "baseline",
+        input.inspection,
+        input.baseline,
+    )?;
+    let map_i = insp.map;
+    let level = |y: usize| dry.level[y];
+    let mut d_b = Array2::<f32>::from_elem(input.baseline.dim(), f32::NAN);
+    let mut d_i = d_b.clone();
+    for ((y, x), o) in d_b.indexed_iter_mut() {
+        *o = input.baseline[(y, x)] - level(y);
+    }
+    for ((y, x), o) in d_i.indexed_iter_mut() {
+        *o = input.inspection[(y, x)] - map_i.apply(level(y));
+    }
+    // Polarity from the middle rows, as with a clear run.
+    let reading = canopy_polarity(input, &d_b)?;
+    // The two-run anchor noise stands in for the clear run's (it is about as large).
+    let snr = reading.snr(insp.noise);
+    let mut confidence = snr_confidence(snr) * FALLBACK_CONFIDENCE;
+    let mut warnings = vec![format!(
+        "no clear run: the unsprayed canopy was estimated from the baseline (canopy between \
+         and beyond the emitters' wetting; pattern correlation {:.2}); scores are lowered",
+        dry.comb_correlation.abs()
+    )];
+    if (dry.comb_correlation < 0.0) != (reading.median_change < 0.0) {
+        confidence *= FALLBACK_DISAGREE_CONFIDENCE;
+        warnings.push(
+            "no clear run: the baseline's wetting pattern and its canopy level disagree on \
+             the spray polarity"
+                .to_string(),
+        );
+    }
+    warnings.extend(weak_effect_warning(confidence, snr));
+    Ok(RowEffects {
+        d_baseline: d_b,
+        d_inspection: d_i,
+        noise_baseline: insp.noise,
+        snr,
+        map_baseline: GreyMap::IDENTITY,
+        map_inspection: map_i,
+        polarity: PolarityEstimate {
+            polarity: reading.polarity,
+            confidence,
+        },
+        warnings,
+        dry_level: Some(dry.level),
+    })
+}
+
+/// The row's own polarity reading (see [`row_effects`]).
+///
+/// # Errors
+/// As [`row_effects`].
+pub fn estimate_polarity(input: &RowInput<'_>) -> Result<PolarityEstimate, Error> {
+    row_effects(input).map(|e| e.polarity)
+}
+
+/// Combines the rows' polarity readings into the flight's (confidence-weighted vote).
+pub fn flight_polarity(rows: &[PolarityEstimate]) -> Option<PolarityEstimate> {
+    if rows.is_empty() {
+        return None;
+    }
+    let vote: f64 = rows
+        .iter()
+        .map(|r| match r.polarity {
+            SprayPolarity::Cooling => r.confidence,
+            SprayPolarity::Warming => -r.confidence,
+        })
+        .sum();
+    let total: f64 = rows.iter().map(|r| r.confidence).sum();
+    Some(PolarityEstimate {
+        polarity: if vote >= 0.0 {
+            SprayPolarity::Cooling
+        } else {
+            SprayPolarity::Warming
+        },
+        confidence: if total > 0.0 {
+            vote.abs() / total * (total / rows.len() as f64)
+        } else {
+            0.0
+        },
+    })
+}
