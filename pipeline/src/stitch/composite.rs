@@ -123,8 +123,9 @@ pub struct Placed<'a> {
     pub pose: FramePose,
     /// Grey map to the panorama's units (applied after the pattern is removed).
     pub grey: GreyMap,
-    /// Fixed-pattern correction in grey levels, `w x h`, subtracted first.
-    pub pattern_grey: Vec<f32>,
+    /// Fixed-pattern correction in grey levels, `w x h`, subtracted first
+    /// (one pattern shared by every frame of a run).
+    pub pattern_grey: &'a [f32],
 }
 
 /// Width of the feathered border of each frame, pixels: weights ramp from
@@ -132,6 +133,9 @@ pub struct Placed<'a> {
 pub const FEATHER_PX: f64 = 24.0;
 /// Width of the panorama strips composited in parallel.
 const STRIP_PX: usize = 128;
+/// Smallest feather weight: a pixel on the very edge of a frame still counts
+/// where nothing else covers the panorama.
+const MIN_FEATHER_WEIGHT: f64 = 1e-3;
 
 /// Bilinear sample of an 8-bit image; `None` outside or when the nearest pixel is clipped.
 #[inline]
@@ -207,11 +211,11 @@ pub fn composite(
                         let Some(v) = sample_u8(f.data, w, h, px, py) else {
                             continue;
                         };
-                        let pat = sample_f32(&f.pattern_grey, w, h, px, py);
+                        let pat = sample_f32(f.pattern_grey, w, h, px, py);
                         let val = f.grey.apply(v - pat);
                         let wx = (px + 1.0).min(w as f64 - px).min(FEATHER_PX);
                         let wy = (py + 1.0).min(h as f64 - py).min(FEATHER_PX);
-                        let wt = wx.min(wy).max(1e-3);
+                        let wt = wx.min(wy).max(MIN_FEATHER_WEIGHT);
                         let i = yy * sw + (xx - sx0);
                         sum[i] += wt * val;
                         wsum[i] += wt;

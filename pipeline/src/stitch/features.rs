@@ -13,6 +13,7 @@
 use opencv::core::{self, KeyPoint, Mat, Point2f, Size, Vector};
 use opencv::prelude::*;
 use opencv::{calib3d, features2d, imgproc};
+use orchard_common::stats::{Quantile, quantile};
 
 use crate::Error;
 
@@ -31,6 +32,14 @@ const ORB_LEVELS: i32 = 1;
 const ORB_SCALE_FACTOR: f32 = 1.2;
 /// ORB FAST threshold (low: stretched thermal frames are soft).
 const ORB_FAST_THRESHOLD: i32 = 10;
+/// ORB border without keypoints and descriptor patch size, pixels (OpenCV's
+/// defaults: the patch must fit inside the frame).
+const ORB_PATCH_PX: i32 = 31;
+/// ORB pyramid level of the source image (OpenCV's default).
+const ORB_FIRST_LEVEL: i32 = 0;
+/// Points compared per ORB descriptor element (OpenCV's default 2: one bit,
+/// matched by Hamming distance).
+const ORB_WTA_K: i32 = 2;
 /// Lowe ratio test on the two nearest Hamming neighbours.
 const RATIO: f32 = 0.8;
 /// RANSAC reprojection threshold, pixels.
@@ -106,16 +115,16 @@ pub fn stretch(src: &[f32], w: usize, h: usize) -> Result<Mat, Error> {
             reason: format!("{} values for {w}x{h}", src.len()),
         });
     }
-    let mut sorted: Vec<f32> = src.iter().copied().filter(|v| v.is_finite()).collect();
-    let q = |p: f64, s: &mut [f32]| -> f32 {
-        if s.is_empty() {
-            return 0.0;
-        }
-        let k = ((s.len() - 1) as f64 * p).round() as usize;
-        *s.select_nth_unstable_by(k, f32::total_cmp).1
-    };
-    let lo = q(STRETCH_PERCENTILES[0], &mut sorted);
-    let hi = q(STRETCH_PERCENTILES[1], &mut sorted);
+    // Nearest rank: each end of the stretch is an actual pixel value (exact
+    // in f32 after the round trip through f64); no finite pixel: no stretch.
+    let mut finite: Vec<f64> = src
+        .iter()
+        .filter(|v| v.is_finite())
+        .map(|&v| f64::from(v))
+        .collect();
+    let mut q = |p: f64| quantile(&mut finite, p, Quantile::NearestRank).unwrap_or(0.0) as f32;
+    let lo = q(STRETCH_PERCENTILES[0]);
+    let hi = q(STRETCH_PERCENTILES[1]);
     let scale = if hi > lo { 255.0 / (hi - lo) } else { 0.0 };
     let bytes: Vec<u8> = src
         .iter()
@@ -137,11 +146,11 @@ pub fn detect(stretched: &Mat) -> Result<Features, Error> {
         ORB_FEATURES,
         ORB_SCALE_FACTOR,
         ORB_LEVELS,
-        31,
-        0,
-        2,
+        ORB_PATCH_PX,
+        ORB_FIRST_LEVEL,
+        ORB_WTA_K,
         features2d::ORB_ScoreType::HARRIS_SCORE,
-        31,
+        ORB_PATCH_PX,
         ORB_FAST_THRESHOLD,
     )?;
     let mut keypoints = Vector::<KeyPoint>::new();

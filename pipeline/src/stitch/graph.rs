@@ -16,6 +16,15 @@ pub struct Link {
 
 /// Conjugate-gradient stop: squared residual norm relative to the right-hand side's.
 const CG_TOLERANCE: f64 = 1e-22;
+/// Floor of the divisors of the Jacobi preconditioner and the CG updates
+/// (guards against dividing by an exact zero).
+const CG_TINY: f64 = 1e-300;
+/// CG iterations beyond the node count: exact arithmetic converges in `n`
+/// steps; the cap `CG_ITERS_PER_NODE * n + CG_EXTRA_ITERS` leaves room for
+/// rounding on long, weakly coupled chains.
+const CG_ITERS_PER_NODE: usize = 4;
+/// See [`CG_ITERS_PER_NODE`].
+const CG_EXTRA_ITERS: usize = 20;
 
 /// Solves `min Σ w (x[to] - x[from] - delta)^2` with `x[0]` held at `x0`, for
 /// one coordinate, by conjugate gradients on the (sparse) graph Laplacian.
@@ -70,13 +79,13 @@ fn solve_axis(n: usize, links: &[Link], axis: usize, x0: f64, init: &[f64]) -> V
     let mut z: Vec<f64> = r
         .iter()
         .zip(&diag)
-        .map(|(r, d)| r / d.max(1e-300))
+        .map(|(r, d)| r / d.max(CG_TINY))
         .collect();
     let mut p = z.clone();
     let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
-    let b_norm: f64 = b.iter().map(|v| v * v).sum::<f64>().max(1e-300);
+    let b_norm: f64 = b.iter().map(|v| v * v).sum::<f64>().max(CG_TINY);
     let mut ap = vec![0.0; n];
-    for _ in 0..(4 * n + 20) {
+    for _ in 0..(CG_ITERS_PER_NODE * n + CG_EXTRA_ITERS) {
         let r_norm: f64 = r.iter().map(|v| v * v).sum();
         if r_norm <= CG_TOLERANCE * b_norm {
             break;
@@ -92,10 +101,10 @@ fn solve_axis(n: usize, links: &[Link], axis: usize, x0: f64, init: &[f64]) -> V
             r[i] -= alpha * ap[i];
         }
         for i in 0..n {
-            z[i] = r[i] / diag[i].max(1e-300);
+            z[i] = r[i] / diag[i].max(CG_TINY);
         }
         let rz_new: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
-        let beta = rz_new / rz.max(1e-300);
+        let beta = rz_new / rz.max(CG_TINY);
         rz = rz_new;
         for i in 0..n {
             p[i] = z[i] + beta * p[i];
