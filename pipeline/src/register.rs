@@ -27,6 +27,7 @@
 //!    small part of the row, so the fit follows the AGC, not the faults; a
 //!    classifier that wants its own normalisation can ignore it.
 
+use orchard_common::stats::{Quantile, median, quantile};
 use rayon::prelude::*;
 
 use crate::Error;
@@ -235,6 +236,30 @@ const MIN_TILE_RESPONSE: f64 = 0.03;
 const COARSE_FACTOR: usize = 2;
 /// Coarse shifts off the robust global fit by more than this are outliers, pixels.
 const GLOBAL_OUTLIER_PX: f64 = 3.0;
+/// Fit-and-reject passes of the global model (it settles in two on the
+/// rendered flights; the third catches an outlier the second pass exposed).
+const GLOBAL_FIT_PASSES: usize = 3;
+/// Fewest coarse shifts for a sloped line (scale, tilt); fewer give offsets only.
+const MIN_GLOBAL_POINTS: usize = 3;
+/// Smallest side of a tile, pixels ([`RegisterConfig::tile_px`] and the
+/// coarse tiles after downsampling): phase correlation needs a few texture
+/// cells in each direction.
+const MIN_TILE_PX: usize = 16;
+/// A coarse tile is correlated when at least this share of it is covered in
+/// both panoramas (the coarse track only needs the peak, not a clean tile).
+const MIN_COARSE_COVERAGE: f64 = 0.5;
+/// With fewer than one local tile in this many matched, a warning says the
+/// registration leans on the global model.
+const FEW_TILES_DIVISOR: usize = 4;
+/// The median filter of the tile grid widens its window by up to this many
+/// tiles to fill a hole in the grid.
+const MAX_MEDIAN_WIDENING: usize = 4;
+/// Residual misalignment reported besides the median: this quantile of the
+/// residual tiles' shifts.
+const RESIDUAL_PERCENTILE: f64 = 0.95;
+/// The grey-level fit between the runs samples every this many pixels of the
+/// fixed panorama's pixel array.
+const GREY_SAMPLE_STEP: usize = 3;
 
 /// A standardised crop of `p` (NaN replaced by 0) and its coverage, sampled
 /// at `(x0 + i * f, y0 + j * f)` with bilinear interpolation for real origins.
@@ -343,22 +368,10 @@ pub fn register_cross_modal(
     Ok(reg)
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    let m = v.len() / 2;
-    let (_, x, _) = v.select_nth_unstable_by(m, f64::total_cmp);
-    *x
-}
-
-fn percentile(v: &mut [f64], q: f64) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    let i = ((v.len() - 1) as f64 * q).round() as usize;
-    v[i]
+/// Nearest-rank median (the upper middle of an even count), 0 when `v` is
+/// empty (no tile: no displacement, no residual measured).
+fn median_or_zero(v: &mut [f64]) -> f64 {
+    median(v, Quantile::NearestRank).unwrap_or(0.0)
 }
 
 /// Shift of `moving` relative to `fixed` at a tile: returns `[dx, dy]` such
@@ -413,7 +426,9 @@ pub fn register(
     fixed: &Panorama,
     config: &RegisterConfig,
 ) -> Result<Registration, Error> {
-    if config.tile_px < 16 || config.tile_step_px == 0 || config.coarse_tile_px < 2 * config.tile_px
+    if config.tile_px < MIN_TILE_PX
+        || config.tile_step_px == 0
+        || config.coarse_tile_px < 2 * config.tile_px
     {
         return Err(Error::InvalidConfig {
             name: "RegisterConfig",
@@ -433,8 +448,9 @@ pub fn register(
     }
     // 1. Coarse track, left to right.
     let f = COARSE_FACTOR;
-    let ctw = (config.coarse_tile_px.min(fixed.width) / f).max(16);
-    let cth = (h / f).max(16);
+    let ctw = (config.coarse_tile_px.min(fixed.width) / f).max(MIN_TILE_PX);
+    let cth = (h / f).max(MIN_TILE_PX);
+    // The coarse tiles span the panorama's full height from its top row.
     let y_off = 0.0;
     let mut pred = [0.0f64, 0.0f64];
     let mut coarse: Vec<(f64, [f64; 2], f64)> = Vec::new(); // (tile centre x, shift, response)
@@ -452,7 +468,7 @@ pub fn register(
             ctw,
             cth,
             f,
-            0.5,
+            MIN_COARSE_COVERAGE,
         )?;
         if let Some((s, resp)) = r
             && (s[0] - pred[0]).abs() <= config.max_shift_px as f64
@@ -526,7 +542,7 @@ pub fn register(
         })
         .collect::<Result<_, _>>()?;
     let used = local.iter().filter(|l| l.is_some()).count();
-    if used * 4 < nodes.len() {
+    if used * FEW_TILES_DIVISOR < nodes.len() {
         warnings.push(format!(
             "only {used} of {} local tiles matched; the registration leans on the global model",
             nodes.len()
@@ -585,8 +601,9 @@ pub fn register(
         .flatten()
         .collect();
     reg.residual_tiles = resid.len();
-    reg.residual_median_px = median(&mut resid.clone());
-    reg.residual_p95_px = percentile(&mut resid, 0.95);
+    reg.residual_median_px = median_or_zero(&mut resid);
+    reg.residual_p95_px =
+        quantile(&mut resid, RESIDUAL_PERCENTILE, Quantile::NearestRank).unwrap_or(0.0);
     if reg.residual_tiles == 0 {
         warnings.push("no tile available to measure the residual misalignment".into());
     }
@@ -595,7 +612,7 @@ pub fn register(
         .data
         .iter()
         .zip(&fixed.data)
-        .step_by(3)
+        .step_by(GREY_SAMPLE_STEP)
         .filter(|(a, b)| a.is_finite() && b.is_finite())
         .map(|(a, b)| (*a, *b))
         .unzip();
@@ -634,7 +651,7 @@ fn along_row_profile(coarse: &[(f64, [f64; 2], f64)], global: &GlobalModel) -> A
             let (lo, hi) = (k - 1, k + 2);
             let mut xs: Vec<f64> = dev[lo..hi].iter().map(|d| d.1[0]).collect();
             let mut ys: Vec<f64> = dev[lo..hi].iter().map(|d| d.1[1]).collect();
-            (dev[k].0, [median(&mut xs), median(&mut ys)])
+            (dev[k].0, [median_or_zero(&mut xs), median_or_zero(&mut ys)])
         })
         .collect();
     AlongRowProfile { nodes }
@@ -644,7 +661,7 @@ fn fit_global(coarse: &[(f64, [f64; 2], f64)]) -> GlobalModel {
     // Weighted LSQ of s = a + b x (for x and y), reject, refit.
     let fit = |pts: &[(f64, f64, f64)]| -> (f64, f64) {
         let sw: f64 = pts.iter().map(|p| p.2).sum();
-        if pts.len() < 3 || sw <= 0.0 {
+        if pts.len() < MIN_GLOBAL_POINTS || sw <= 0.0 {
             let m = pts.iter().map(|p| p.1 * p.2).sum::<f64>() / sw.max(1e-12);
             return (m, 0.0);
         }
@@ -657,7 +674,7 @@ fn fit_global(coarse: &[(f64, [f64; 2], f64)]) -> GlobalModel {
     };
     let mut keep: Vec<bool> = vec![true; coarse.len()];
     let mut model = ((0.0, 0.0), (0.0, 0.0));
-    for _ in 0..3 {
+    for _ in 0..GLOBAL_FIT_PASSES {
         let xs: Vec<(f64, f64, f64)> = coarse
             .iter()
             .zip(&keep)
@@ -708,7 +725,7 @@ fn median_field(
             let mut ys = Vec::new();
             let mut radius = r;
             // Widen the window until something is found (holes in the grid).
-            while xs.is_empty() && radius <= r + 4 {
+            while xs.is_empty() && radius <= r + MAX_MEDIAN_WIDENING {
                 for jj in j.saturating_sub(radius)..(j + radius + 1).min(ny) {
                     for ii in i.saturating_sub(radius)..(i + radius + 1).min(nx) {
                         if let Some(v) = local[jj * nx + ii] {
@@ -719,7 +736,7 @@ fn median_field(
                 }
                 radius += 1;
             }
-            d[j * nx + i] = [median(&mut xs), median(&mut ys)];
+            d[j * nx + i] = [median_or_zero(&mut xs), median_or_zero(&mut ys)];
         }
     }
     DisplacementField {
@@ -780,7 +797,10 @@ mod tests {
                 errs.push((sx - x as f64).hypot(sy - y as f64));
             }
         }
-        (median(&mut errs.clone()), percentile(&mut errs, 0.95))
+        (
+            median_or_zero(&mut errs),
+            quantile(&mut errs, 0.95, Quantile::NearestRank).unwrap_or(0.0),
+        )
     }
 
     #[test]
