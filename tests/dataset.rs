@@ -37,8 +37,9 @@ fn render_writes_manifest_videos_and_truth_deterministically() {
         ("A-baseline.mp4", &runs.baseline),
         ("A-inspection.mp4", &runs.inspection),
     ] {
-        let info =
-            orchard_datasets::video::read_luma(&dir.join(name), |_, _, _, _| {}).expect("decodes");
+        let mut reader = orchard_datasets::video::FrameReader::open(dir.join(name)).expect("opens");
+        while reader.next_frame().expect("decodes").is_some() {}
+        let info = reader.info();
         assert_eq!((info.width, info.height), (336, 256), "{name}");
         assert!((info.fps - 30.0).abs() < 1e-9, "{name}");
         assert_eq!(info.frames as usize, run.frames.len(), "{name}");

@@ -984,9 +984,13 @@ mod tests {
 
     /// Decodes a video into frames of grey bytes.
     fn decode(path: &Path) -> Result<(video::VideoInfo, Vec<Vec<u8>>), Error> {
+        let luma = video::Luma::FullRange;
+        let mut reader = video::FrameReader::open_with(path, &video::ReaderConfig { luma })?;
         let mut frames = Vec::new();
-        let info = video::read_luma(path, |_, _, _, px| frames.push(px.to_vec()))?;
-        Ok((info, frames))
+        while let Some(f) = reader.next_frame()? {
+            frames.push(f.data);
+        }
+        Ok((reader.info(), frames))
     }
 
     #[test]

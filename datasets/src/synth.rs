@@ -364,7 +364,7 @@ pub fn sweep_video(
         FrameKind::GreyFullRange,
         SWEEP_CRF,
     )?;
-    let truth = sweep(scene, cfg, |f| w.push(f))?;
+    let truth = sweep(scene, cfg, |f| Ok(w.push(f)?))?;
     w.finish()?;
     Ok(truth)
 }

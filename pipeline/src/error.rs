@@ -5,56 +5,11 @@
 #[non_exhaustive]
 pub enum Error {
     // ---- video, stitching, registration ----
-    /// A video file could not be opened as a container.
-    #[error("cannot open video {}: {reason}", path.display())]
-    VideoOpen {
-        /// The video.
-        path: std::path::PathBuf,
-        /// FFmpeg's reason.
-        reason: String,
-    },
-    /// The file has no video stream.
-    #[error("{} has no video stream", path.display())]
-    NoVideoStream {
-        /// The file.
-        path: std::path::PathBuf,
-    },
-    /// The video stream's codec cannot be decoded.
-    #[error("cannot decode video {}: {reason}", path.display())]
-    VideoDecoder {
-        /// The video.
-        path: std::path::PathBuf,
-        /// Why.
-        reason: String,
-    },
-    /// The stream ended without a single decodable frame.
-    #[error("video {} has no decodable frame: {reason}", path.display())]
-    NoFrames {
-        /// The video.
-        path: std::path::PathBuf,
-        /// What was seen instead.
-        reason: String,
-    },
-    /// The frame size changed in the middle of a stream.
-    #[error("video {}: frame {index} is {}x{}, the stream started at {}x{}", path.display(), found[0], found[1], expected[0], expected[1])]
-    FrameSizeChanged {
-        /// The video.
-        path: std::path::PathBuf,
-        /// Index of the first frame with the new size.
-        index: usize,
-        /// `[width, height]` of the first frame.
-        expected: [usize; 2],
-        /// `[width, height]` of the frame at `index`.
-        found: [usize; 2],
-    },
-    /// Writing a video failed.
-    #[error("cannot write video {}: {reason}", path.display())]
-    VideoWrite {
-        /// The video.
-        path: std::path::PathBuf,
-        /// Why.
-        reason: String,
-    },
+    /// A video could not be opened, decoded or written (the message names the
+    /// file: a missing path, a directory or device, a still image, a damaged
+    /// file, no decodable frame, a frame size change, an encoder failure).
+    #[error(transparent)]
+    Video(#[from] orchard_video::Error),
     /// The video cannot be stitched with the given settings.
     #[error("video {}: {reason}", path.display())]
     BadVideo {

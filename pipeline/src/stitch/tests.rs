@@ -208,9 +208,9 @@ fn too_small_and_wrong_size_videos_are_rejected() -> Result<(), Error> {
     let dir = tempfile::tempdir()?;
     let path = dir.path().join("tiny.mp4");
     let mut w =
-        crate::video::VideoWriter::create(&path, 16, 16, 30.0, crate::video::VideoCodec::H264)?;
+        crate::video::Mp4Writer::create(&path, 16, 16, crate::video::FrameKind::GreyFullRange)?;
     for _ in 0..5 {
-        w.write(&[100u8; 256])?;
+        w.push(&[100u8; 256])?;
     }
     w.finish()?;
     assert!(matches!(
