@@ -144,3 +144,104 @@ mod tests {
         assert_eq!(mad_sigma(&[]), None);
     }
 }
+
+/// Property tests of the filters against naive implementations.
+#[cfg(test)]
+mod proptests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The box mean by its definition: every box summed pixel by pixel, O(n r^2).
+    fn naive_box_mean(a: &Array2<f32>, rx: usize, ry: usize) -> Array2<f32> {
+        let (h, w) = a.dim();
+        Array2::from_shape_fn((h, w), |(y, x)| {
+            let (mut sum, mut n) = (0f64, 0u32);
+            for yy in y.saturating_sub(ry)..=(y + ry).min(h - 1) {
+                for xx in x.saturating_sub(rx)..=(x + rx).min(w - 1) {
+                    let v = a[(yy, xx)];
+                    if v.is_finite() {
+                        sum += f64::from(v);
+                        n += 1;
+                    }
+                }
+            }
+            if n > 0 {
+                (sum / f64::from(n)) as f32
+            } else {
+                f32::NAN
+            }
+        })
+    }
+
+    /// The nearest-rank median by sorting a copy.
+    fn naive_median(v: &[f64]) -> f64 {
+        let mut s = v.to_vec();
+        s.sort_by(f64::total_cmp);
+        s[((s.len() - 1) as f64 * 0.5).round() as usize]
+    }
+
+    /// A small image with NaN holes (about one pixel in four), the
+    /// uncovered panorama pixels, and now and then an infinity.
+    fn image_with_holes() -> impl Strategy<Value = Array2<f32>> {
+        (1usize..9, 1usize..9).prop_flat_map(|(h, w)| {
+            proptest::collection::vec(
+                prop_oneof![
+                    6 => -100f32..100f32,
+                    2 => Just(f32::NAN),
+                    1 => Just(f32::INFINITY),
+                ],
+                h * w,
+            )
+            .prop_map(move |v| Array2::from_shape_vec((h, w), v).expect("h x w values"))
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn box_mean_matches_the_naive_sum(a in image_with_holes(), rx in 0usize..5, ry in 0usize..5) {
+            let got = box_mean(a.view(), rx, ry);
+            let want = naive_box_mean(&a, rx, ry);
+            prop_assert_eq!(got.dim(), want.dim());
+            for ((idx, g), w) in got.indexed_iter().zip(want.iter()) {
+                if w.is_nan() {
+                    prop_assert!(g.is_nan(), "{:?}: {} where no finite pixel", idx, g);
+                } else {
+                    // The summed-area differences round in f64; the result is f32.
+                    prop_assert!((g - w).abs() <= 1e-4 * w.abs().max(1.0), "{:?}: {} vs {}", idx, g, w);
+                }
+            }
+        }
+
+        #[test]
+        fn mad_sigma_matches_the_sorted_definition(v in proptest::collection::vec(-1e3f64..1e3, 0..40)) {
+            let got = mad_sigma(&v);
+            if v.is_empty() {
+                prop_assert_eq!(got, None);
+            } else {
+                let m = naive_median(&v);
+                let dev: Vec<f64> = v.iter().map(|x| (x - m).abs()).collect();
+                prop_assert_eq!(got, Some(MAD_TO_SIGMA * naive_median(&dev)));
+            }
+        }
+
+        /// Points exactly on a line, the fit started from a line through the
+        /// middle point with a wrong slope (as the callers start it from the
+        /// manifest's or the anchors' line): the line itself comes back.
+        #[test]
+        fn robust_line_recovers_an_exact_line(
+            n in 4usize..40,
+            slope in -5f64..5.0,
+            intercept in -50f64..50.0,
+            ds in -0.5f64..0.5,
+        ) {
+            let x: Vec<f64> = (0..n).map(|i| i as f64 * 0.7 - 3.0).collect();
+            let y: Vec<f64> = x.iter().map(|v| slope * v + intercept).collect();
+            let x_mid = x[n / 2];
+            let f = robust_line(&x, &y, (slope + ds, intercept - ds * x_mid), 10);
+            prop_assert!(f.is_some());
+            let f = f.expect("checked");
+            prop_assert!((f.slope - slope).abs() <= 1e-6 * slope.abs().max(1.0), "{:?}", f);
+            prop_assert!((f.intercept - intercept).abs() <= 1e-6 * intercept.abs().max(1.0), "{:?}", f);
+        }
+    }
+}

@@ -9,29 +9,20 @@ use orchard_datasets::scenario::Scenario;
 use orchard_datasets::scene::{Run, Scene};
 use orchard_formats::{EmitterSpec, Palette};
 use orchard_formats::{Verdict, Zone};
+use rand::{Rng, RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 
-/// A small deterministic generator (splitmix64) so the tests need no RNG crate.
-struct Rng64(u64);
+/// The tests' random generator: seeded, so every run renders the same panoramas.
+fn seeded_rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
 
-impl Rng64 {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in `lo..hi`.
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Standard normal (Box-Muller).
-    fn normal(&mut self) -> f64 {
-        let u1 = self.range(1e-12, 1.0);
-        let u2 = self.range(0.0, 1.0);
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
+/// A standard normal distribution.
+fn std_normal() -> Normal<f64> {
+    // Mean 0 and standard deviation 1 are valid parameters.
+    Normal::new(0.0, 1.0).expect("standard normal")
 }
 
 /// Feet per pixel of the FLIR Vue Pro R 336 at 20 ft with a 45 degree field of view.
@@ -65,12 +56,13 @@ fn render(
     let data: Vec<f32> = (0..ROWS)
         .into_par_iter()
         .flat_map_iter(|y| {
-            let mut rng = Rng64(seed ^ (y as u64).wrapping_mul(0x9E37));
+            let mut rng = seeded_rng(seed ^ (y as u64).wrapping_mul(0x9E37));
+            let normal = std_normal();
             let h = TOP_FT - (y as f64 + shift.1) * FT_PER_PX;
             (0..cols)
                 .map(|x| {
                     let r = x0_ft + (x as f64 + shift.0) * FT_PER_PX;
-                    let t = scene.temperature_f(run, r, h) + NOISE_F * rng.normal();
+                    let t = scene.temperature_f(run, r, h) + NOISE_F * normal.sample(&mut rng);
                     (gain * t + offset) as f32
                 })
                 .collect::<Vec<_>>()
@@ -85,17 +77,17 @@ pub(crate) fn simulate(name: &str, seed: u64, length_ft: f64, palette: Palette) 
     let margin_ft = 6.0;
     let x0_ft = -margin_ft;
     let cols = ((length_ft + 2.0 * margin_ft) / FT_PER_PX) as usize;
-    let mut rng = Rng64(seed ^ 0xA6C);
+    let mut rng = seeded_rng(seed ^ 0xA6C);
     let sign = if palette == Palette::WhiteHot {
         1.0
     } else {
         -1.0
     };
     let mut run = |r: Run, shifted: bool| {
-        let gain = sign * rng.range(2.0, 8.0);
-        let offset = rng.range(-300.0, 300.0);
+        let gain = sign * rng.random_range(2.0..8.0);
+        let offset = rng.random_range(-300.0..300.0);
         let shift = if shifted {
-            (rng.range(-2.0, 2.0), rng.range(-2.0, 2.0))
+            (rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0))
         } else {
             (0.0, 0.0)
         };
@@ -489,8 +481,9 @@ fn bury_in_noise(a: &mut Array2<f32>, k: f64, seed: u64) {
         .collect();
     let mean = v.iter().sum::<f64>() / v.len() as f64;
     let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
-    let mut rng = Rng64(seed);
-    a.mapv_inplace(|x| x + (k * sd * rng.normal()) as f32);
+    let mut rng = seeded_rng(seed);
+    let normal = std_normal();
+    a.mapv_inplace(|x| x + (k * sd * normal.sample(&mut rng)) as f32);
 }
 
 /// A spray buried in noise (every panorama's pixel noise several times the
