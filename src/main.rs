@@ -146,6 +146,8 @@ fn short_usage_error(err: &clap::Error) -> String {
 }
 
 fn main() -> ExitCode {
+    // First, so that even `orchard --help | head -1` ends quietly.
+    cmd::util::install_signal_handlers();
     let mut command = allow_negative_values(Cli::command());
     let parsed = command
         .try_get_matches_from_mut(std::env::args_os())
@@ -168,7 +170,6 @@ fn main() -> ExitCode {
             }
         }
     };
-    cmd::util::install_signal_handlers();
     match run(cli) {
         Ok(code) => code,
         Err(err) => {

@@ -36,3 +36,5 @@ mod route;
 // Real camera files: radiometry and telemetry (`orchard radiometry|telemetry`).
 #[cfg(feature = "camera")]
 mod camera;
+// Bad inputs (issue 16): exit codes, one-line messages, inputs never modified.
+mod bad_inputs;

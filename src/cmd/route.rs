@@ -11,7 +11,7 @@ use orchard_route::{
     self as route, Orchard, OrchardConfig, PlanMode, SectionRef, export, map, wpml,
 };
 
-use super::util::{progress_bar, write_atomic};
+use super::util::{progress_bar, same_file, write_atomic};
 
 /// Writes `text` to stdout. A closed stdout (`orchard route plan ... | head -1`) is
 /// not an error: the reader has what it wanted, so the rest is dropped quietly.
@@ -365,8 +365,26 @@ pub fn run_inline(args: InlineArgs) -> anyhow::Result<ExitCode> {
             threshold,
             json,
         } => {
+            // Refused before anything is read or written: the inputs stay untouched.
+            for (role, input) in [("inspection spray", &flow), ("baseline", &baseline)] {
+                anyhow::ensure!(
+                    !same_file(&out, input),
+                    "--out {} is the {role} {}: the alarms would overwrite it; choose another file",
+                    out.display(),
+                    input.display()
+                );
+            }
             let f = csvio::read_flow_csv(&read(&flow)?, &flow.display().to_string())?;
             let b = csvio::read_flow_csv(&read(&baseline)?, &baseline.display().to_string())?;
+            for (role, input, samples) in
+                [("inspection spray", &flow, &f), ("baseline", &baseline, &b)]
+            {
+                anyhow::ensure!(
+                    !samples.is_empty(),
+                    "{}: no samples, only a header: the {role} is needed to detect anything",
+                    input.display()
+                );
+            }
             let mut cfg = inline::DetectConfig::default();
             if let Some(t) = threshold {
                 cfg.threshold = t;

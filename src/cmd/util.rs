@@ -15,6 +15,27 @@ use indicatif::{ProgressBar, ProgressStyle};
 /// error (clap's own code).
 pub const EXIT_SOME_FAILED: u8 = 3;
 
+/// Whether `a` and `b` name the same existing file: the same device and inode
+/// on Unix (so `./x`, `dir/../x`, a symlink or a hard link to `x` are caught),
+/// elsewhere the same canonical path. A path that does not exist is no file.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (std::fs::metadata(a), std::fs::metadata(b)) {
+            (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        match (a.canonicalize(), b.canonicalize()) {
+            (Ok(x), Ok(y)) => x == y,
+            _ => false,
+        }
+    }
+}
+
 /// Prints one JSON object on stdout (the `--json` contract of FORMATS.md section 5).
 pub fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
     let s = serde_json::to_string_pretty(value).context("serialising JSON output")?;
