@@ -622,6 +622,15 @@ pub fn render_flight(
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<RenderSummary, Error> {
     let length_ft = config.length_ft.unwrap_or(scenario.default_length_ft);
+    // Before any scene is built (`Scene::new` lists every emitter position
+    // first: 1.3 GB at 1e9 ft); 5000 ft is `Scene::new`'s own limit.
+    if length_ft > 5000.0 {
+        return Err(Error::InvalidOption {
+            message: format!(
+                "--length-ft {length_ft} is longer than the 5000 ft this renderer supports"
+            ),
+        });
+    }
     if !(config.standoff_ft.is_finite() && (5.0..=100.0).contains(&config.standoff_ft)) {
         return Err(Error::InvalidOption {
             message: format!(
