@@ -283,8 +283,9 @@ pub(super) struct ExcessMaps {
     /// Loss of spray effect, fraction of the local spray contrast (+ = less
     /// spray than the baseline), NaN uncovered: the report's difference image.
     pub difference: Array2<f32>,
-    /// The extra water searched for gushers (smoothed; without a clear run,
-    /// NaN where [`fallback_spot_map`] leaves pixels out).
+    /// The extra water searched for gushers (smoothed; NaN within the two
+    /// smoothing radii of a pixel some run did not film, and, without a clear
+    /// run, where [`fallback_spot_map`] leaves pixels out).
     pub search: Array2<f32>,
 }
 
@@ -310,11 +311,24 @@ impl ExcessMaps {
         let r_spot = radius_px(SPOT_SMOOTH_FT, ft_per_px);
         let excess_s = box_mean(excess.view(), r_spot, r_spot);
         let difference = excess_s.mapv(|v| -v);
-        let search = if fallback {
+        let mut search = if fallback {
             fallback_spot_map(&excess_s, &nb_map, &ni_map, r_spot)
         } else {
             excess_s
         };
+        // Only where the smoothing saw filmed pixels alone: near the edge of
+        // what a run filmed, the NaN-aware smoothing carries the filmed side's
+        // effect past the edge, where the other run's real effect differs, and
+        // that difference looks like extra water (issue 16: a working emitter
+        // at the end of a short inspection was called a gusher from it).
+        let r_edge = r_spot + maps.r_smooth;
+        let filmed = maps.filmed.mapv(|f| if f { 1.0f32 } else { 0.0 });
+        let support = box_mean(filmed.view(), r_edge, r_edge);
+        Zip::from(&mut search).and(&support).for_each(|e, &s| {
+            if s < 1.0 {
+                *e = f32::NAN;
+            }
+        });
         Self { difference, search }
     }
 }

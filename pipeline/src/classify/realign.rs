@@ -34,6 +34,11 @@ pub(super) struct EffectMaps {
     pub baseline: Array2<f32>,
     /// The inspection's effect, inspection grey units.
     pub inspection: Array2<f32>,
+    /// Where both effects are measured (every run, after the shifts, films
+    /// the pixel) before the smoothing carries values past the edges.
+    pub filmed: Array2<bool>,
+    /// The smoothing radius of both maps, pixels.
+    pub r_smooth: usize,
 }
 
 /// `a - box_mean(a)`: the texture (gaps, trunks, leaf clusters) shared by every run.
@@ -180,8 +185,15 @@ pub(super) fn realign(
         }
         (None, None) => {}
     }
+    let mut filmed = Array2::from_elem((h, w), false);
+    Zip::from(&mut filmed)
+        .and(&d_b)
+        .and(&d_i)
+        .for_each(|f, b, i| *f = b.is_finite() && i.is_finite());
     EffectMaps {
         baseline: box_mean(d_b.view(), r_smooth, r_smooth).mapv(|v| s * v),
         inspection: box_mean(d_i.view(), r_smooth, r_smooth).mapv(|v| s * v),
+        filmed,
+        r_smooth,
     }
 }

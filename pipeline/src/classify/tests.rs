@@ -33,6 +33,7 @@ const ROWS: usize = 256;
 /// Sensor noise, degrees F (NETD ~0.05 C), after stitching's averaging.
 const NOISE_F: f64 = 0.08;
 
+#[derive(Clone)]
 pub(crate) struct Sim {
     pub scene: Scene,
     pub inspection: Array2<f32>,
@@ -567,4 +568,76 @@ fn weak_fault_calls_abstain_by_the_row_noise() {
         d.reason.as_deref().is_some_and(|r| r.contains("30 %")),
         "{d:?}"
     );
+}
+
+/// Issue 16, item 4: an inspection that ends inside the row (a short video).
+/// The inspection is cut a little past an emitter, so that emitter's canopy
+/// core is filmed but part of the window its extra water is searched in is
+/// not. No emitter may be called a gusher it is not from that edge, and the
+/// emitters beyond the cut are `inconclusive` with a reason, never `ok`.
+#[test]
+fn an_inspection_ending_inside_the_row_makes_no_edge_gusher() -> Result<(), Error> {
+    for (name, seed, pal) in [
+        ("spinner-cold", 13, Palette::BlackHot),
+        ("hadar-hot", 53, Palette::WhiteHot),
+    ] {
+        let len = Scenario::by_name(name).expect("scenario").default_length_ft;
+        let sim = simulate(name, seed, len, pal);
+        let g = ZoneGeometry::of(sim.scene.emitter_kind);
+        let n = sim.emitters.len();
+        // Every faulty emitter of the middle half and its ok neighbours, cut at
+        // 0.35 and 0.45 spacings past them (beyond the core, inside the window).
+        let mut cuts = Vec::new();
+        for (j, t) in sim
+            .scene
+            .emitters
+            .iter()
+            .enumerate()
+            .take(3 * n / 4)
+            .skip(n / 4)
+        {
+            let next_ok = sim
+                .scene
+                .emitters
+                .get(j + 1)
+                .is_some_and(|e| e.status == Status::Ok);
+            if t.status != Status::Ok || next_ok {
+                for frac in [0.35, 0.45] {
+                    cuts.push(t.position_ft + frac * g.spacing_ft);
+                }
+            }
+        }
+        assert!(cuts.len() >= 4, "{name}: {cuts:?}");
+        for cut_ft in cuts {
+            let mut s = sim.clone();
+            let col = (s.x0_px + cut_ft / FT_PER_PX).round() as usize;
+            s.inspection
+                .slice_mut(ndarray::s![.., col..])
+                .fill(f32::NAN);
+            let (_, c) = classify_sim(&s, pal)?;
+            for (t, r) in s.scene.emitters.iter().zip(&c.emitters) {
+                if r.status == Status::Gusher {
+                    assert_eq!(
+                        t.status,
+                        Status::Gusher,
+                        "{name}: cut at {cut_ft:.1} ft: {} at {} ft called a gusher ({r:?})",
+                        t.id,
+                        t.position_ft
+                    );
+                }
+                if t.position_ft - g.core_half_ft > cut_ft + 0.1 {
+                    assert_eq!(
+                        r.status,
+                        Status::Inconclusive,
+                        "{name}: cut {cut_ft:.1} ft: {r:?}"
+                    );
+                    assert!(
+                        r.reason.as_deref().is_some_and(|w| w.contains("cover")),
+                        "{r:?}"
+                    );
+                }
+            }
+        }
+    }
+    Ok(())
 }
