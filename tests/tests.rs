@@ -21,6 +21,9 @@ mod golden;
 // Batch at scale: shards, resume, merge, SIGKILL safety (`orchard batch`).
 #[cfg(feature = "vision")]
 mod batch;
+// Runs that do not belong together, interrupted runs and output sets (issue 16).
+#[cfg(feature = "vision")]
+mod bad_runs;
 // Sample-and-hold theory and identification (`orchard shi|sysid`).
 #[cfg(feature = "controls")]
 mod shi;

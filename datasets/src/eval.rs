@@ -339,13 +339,20 @@ impl Evaluation {
         if !self.failed_rows.is_empty() {
             s += &format!("failed rows       {}\n", self.failed_rows.join(", "));
         }
-        if !self.unknown_report_rows.is_empty() {
-            s += &format!(
-                "WARNING: report rows not in the truth: {}\n",
-                self.unknown_report_rows.join(", ")
-            );
-        }
         s
+    }
+
+    /// What the figures leave out and a reader should know (for stderr):
+    /// report rows absent from the truth, which are not scored.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        if !self.unknown_report_rows.is_empty() {
+            w.push(format!(
+                "report rows not in the truth (not scored): {}",
+                self.unknown_report_rows.join(", ")
+            ));
+        }
+        w
     }
 }
 

@@ -5,7 +5,8 @@
 //!
 //! # Method
 //! - **Discovery** ([`discover_flights`]): a file input is a manifest; a folder
-//!   is searched for `*.toml` manifests two levels deep (hidden entries are
+//!   is searched for `*.toml` manifests two levels deep (hidden entries and
+//!   orchard descriptions such as an `ORCHARD.toml` beside the flights are
 //!   skipped). Manifests are de-duplicated by canonical path and sorted by it.
 //!   A flight's name is its folder's name (or the manifest's stem when that is
 //!   not `flight`), made safe with [`crate::report::row_dir_name`];
@@ -57,7 +58,7 @@
 //! let shard: Shard = "0/3".parse()?;
 //! for f in flights.iter().filter(|f| shard.contains(&f.name)) {
 //!     if batch::complete_status(out, f).is_none() {
-//!         batch::process_flight(f, out, &InspectConfig::default(), &|_| {})?;
+//!         batch::process_flight(f, out, &InspectConfig::default(), &orchard_common::NoProgress)?;
 //!     }
 //! }
 //! let summary = batch::merge(out)?; // after every shard has run
@@ -76,8 +77,9 @@ use orchard_formats::{Report, SprayPolarity, write_atomic};
 use serde::{Deserialize, Serialize};
 
 use crate::Error;
-use crate::inspect::{InspectConfig, InspectProgress, inspect_to_dir, tool_name};
+use crate::inspect::{InspectConfig, inspect_to_dir, tool_name};
 use crate::report::row_dir_name;
+use orchard_common::Progress;
 
 /// The flight list of a batch, in the output folder.
 pub const PLAN_FILE: &str = "plan.json";
@@ -230,7 +232,7 @@ pub fn discover_flights(inputs: &[PathBuf]) -> Result<Vec<Flight>, Error> {
                 if depth > 0 {
                     walk(&p, depth - 1, out)?;
                 }
-            } else if p.extension().is_some_and(|e| e == "toml") {
+            } else if p.extension().is_some_and(|e| e == "toml") && !is_orchard_map(&p) {
                 out.push(p);
             }
         }
@@ -279,6 +281,22 @@ pub fn discover_flights(inputs: &[PathBuf]) -> Result<Vec<Flight>, Error> {
         .collect();
     flights.sort_by(|a, b| a.name.cmp(&b.name));
     Ok(flights)
+}
+
+/// Whether the TOML file at `path` is an orchard description (FORMATS.md
+/// section 6: `[home]`, `[[block]]`, no `[camera]` or `[[row]]`), which lives
+/// beside the flights it maps and is not a flight. A file that cannot be read
+/// or parsed is taken for a (broken) flight, so that its error is reported.
+fn is_orchard_map(path: &Path) -> bool {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return false;
+    };
+    let Ok(table) = text.parse::<toml::Table>() else {
+        return false;
+    };
+    let flight_key = table.contains_key("row") || table.contains_key("camera");
+    let map_key = table.contains_key("block") || table.contains_key("home");
+    map_key && !flight_key
 }
 
 /// A flight's name before de-duplication: the folder's name for `flight.toml`,
@@ -513,7 +531,7 @@ pub fn process_flight(
     flight: &Flight,
     out: &Path,
     cfg: &InspectConfig,
-    progress: InspectProgress<'_>,
+    progress: &dyn Progress,
 ) -> Result<FlightStatus, Error> {
     let file_err = |path: &Path| {
         let path = path.to_path_buf();
@@ -831,6 +849,28 @@ mod tests {
     }
 
     #[test]
+    fn an_orchard_description_beside_the_flights_is_not_a_flight() -> TestResult {
+        let tmp = tempfile::tempdir()?;
+        std::fs::create_dir(tmp.path().join("a"))?;
+        std::fs::write(
+            tmp.path().join("a/flight.toml"),
+            "[camera]\nhfov_deg = 45.0\n",
+        )?;
+        std::fs::write(
+            tmp.path().join("ORCHARD.toml"),
+            "[home]\nlat = 42.873\nlon = -85.258\n[[block]]\nid = \"north\"\n",
+        )?;
+        // Broken TOML is kept: its error is the flight's reason.
+        std::fs::write(tmp.path().join("typo.toml"), "[camera\n")?;
+        let names: Vec<String> = discover_flights(&[tmp.path().to_path_buf()])?
+            .into_iter()
+            .map(|f| f.name)
+            .collect();
+        assert_eq!(names, ["a", "typo"]);
+        Ok(())
+    }
+
+    #[test]
     fn missing_inputs_and_empty_folders_are_errors() -> TestResult {
         let tmp = tempfile::tempdir()?;
         assert!(matches!(
@@ -869,7 +909,12 @@ mod tests {
         assert_eq!(bad.name, "bad");
         // A leftover of a killed attempt is cleared by the next attempt.
         std::fs::create_dir_all(out.join(".bad.tmp-1-2"))?;
-        let status = process_flight(bad, &out, &InspectConfig::default(), &|_| {})?;
+        let status = process_flight(
+            bad,
+            &out,
+            &InspectConfig::default(),
+            &orchard_common::NoProgress,
+        )?;
         assert_eq!(status.state, FlightState::Failed);
         assert!(!out.join(".bad.tmp-1-2").exists());
         assert_eq!(read_status(&out.join("bad")), Some(status.clone()));

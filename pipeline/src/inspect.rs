@@ -1,24 +1,58 @@
 //! A whole flight, manifest to report: stitch every run of every row,
-//! register the clear and baseline panoramas into the inspection frame, read
-//! the flight's spray polarity, classify every emitter, write the report.
+//! check that the runs belong together, register the clear and baseline
+//! panoramas into the inspection frame, read the flight's spray polarity,
+//! classify every emitter, write the report.
 //!
-//! A row that fails (a missing video, a stitch that cannot be placed) is
-//! reported with `emitters: []` and the reason in its `warnings`; the other
-//! rows go on. Only a manifest that cannot be read fails the whole flight.
-//! Input files are only read; outputs go to the report folder, atomically.
+//! # Method
+//! - **One row at a time.** A row's three runs (clear, baseline, inspection)
+//!   are stitched side by side, each on its own thread, each reported as its
+//!   own [`Progress::task`]. The row is then checked, registered and
+//!   classified, its outputs are handed on (written into the report's staging
+//!   folder by [`inspect_to_dir`]) and its panoramas dropped, so a long
+//!   manifest needs the memory of one row, and its outputs appear as the rows
+//!   finish. The top-level progress counts rows.
+//! - **Polarity.** Classification needs the flight's spray polarity, a vote
+//!   of every row's own reading ([`flight_polarity`]). A row is classified
+//!   with the vote of the rows read so far; when the final vote differs from
+//!   the one a row was classified with (rows that disagree, rare), that row is
+//!   inspected again with the final polarity, so the report is the same as if
+//!   every row had waited for the whole flight.
+//! - **Runs that do not belong together** (a video of another row, a
+//!   time-reversed or other-way video, another camera or resolution) are
+//!   found before any fault is called: first by what the stitches say (frame
+//!   size; which way the canopy moves through the image, which is the same
+//!   for every run of a row flown the declared way), then by the registration
+//!   onto the inspection ([`RunMatch`]: the share of local tiles that
+//!   register, the scale between the runs and the residual misalignment,
+//!   against [`MIN_MATCHED_TILE_SHARE`], [`MAX_SCALE_DIFFERENCE`] and
+//!   [`MAX_RESIDUAL_MEDIAN_PX`]). With three runs the odd one out is named
+//!   (when the baseline and the inspection disagree, the clear run decides;
+//!   it is registered onto the baseline for that). A baseline or inspection
+//!   that does not fit fails the row with that reason; a clear run that does
+//!   not fit, or cannot be read, is left out and the row is classified by the
+//!   no-clear method, with a warning.
+//!
+//! A row that fails is reported with `emitters: []` and the reason in its
+//! `warnings`; the other rows go on. Only a manifest that cannot be read fails
+//! the whole flight. Input files are only read; outputs go to the report
+//! folder, as one set ([`crate::outdir`]).
 //!
 //! # Example
 //! ```no_run
+//! use orchard_common::NoProgress;
 //! use orchard_pipeline::inspect::{inspect_to_dir, InspectConfig};
-//! let report = inspect_to_dir("flight.toml".as_ref(), "out".as_ref(), &InspectConfig::default(), &|_| {})?;
+//! let report = inspect_to_dir("flight.toml".as_ref(), "out".as_ref(), &InspectConfig::default(), &NoProgress)?;
 //! println!("{} rows, polarity {:?}", report.rows.len(), report.spray_polarity);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+use std::collections::HashMap;
 use std::path::Path;
 
 use ndarray::Array2;
-use orchard_formats::{Manifest, Report, ReportRow, RowSpec, SprayPolarity};
+use orchard_common::Progress;
+use orchard_formats::{Manifest, Report, ReportRow, RowSpec, SprayPolarity, Weather};
+use serde::Serialize;
 
 use crate::Error;
 use crate::classify::{
@@ -27,9 +61,12 @@ use crate::classify::{
 };
 use crate::geometry::RowGeometry;
 use crate::panorama::Panorama;
-use crate::register::{RegisterConfig, register, register_cross_modal};
-use crate::report::{RowImages, panorama_ref, write_report};
-use crate::stitch::{StitchConfig, StitchResult, stitch_video};
+use crate::register::{RegisterConfig, Registration, register, register_cross_modal};
+use crate::report::{
+    RowImages, panorama_ref, report_csv, report_html_from_strips, row_dir_name, row_strips_html,
+    write_atomic, write_row_images,
+};
+use crate::stitch::{Direction, StitchConfig, StitchResult, stitch_video};
 
 /// Settings of a flight inspection.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -42,25 +79,127 @@ pub struct InspectConfig {
     pub classifier: ClassifierConfig,
 }
 
-/// What is being worked on, for progress display.
-#[derive(Debug, Clone, PartialEq)]
-pub struct InspectEvent {
-    /// Index of the row in the manifest.
-    pub row: usize,
-    /// Number of rows.
-    pub rows: usize,
-    /// Row id.
-    pub row_id: String,
-    /// `"clear"`, `"baseline"`, `"inspection"`, `"rgb"`, `"register"` or `"classify"`.
-    pub stage: &'static str,
-    /// Frames (or steps) done in this stage.
-    pub done: u64,
-    /// Frames (or steps) in this stage; 0 when unknown.
-    pub total: u64,
+/// Two runs of the same row register with at least this share of the local
+/// registration tiles ([`Registration::tiles_used`]); below it they are taken
+/// for runs of different rows (or one reversed). Set from rendered flights
+/// (see `tests/bad_runs.rs` and the pipeline README, "Runs that do not
+/// belong together"): runs of the same row matched 0.87 of their tiles or more,
+/// a run of another row or a reversed one 0.27 or less.
+pub const MIN_MATCHED_TILE_SHARE: f64 = 0.6;
+
+/// As [`MIN_MATCHED_TILE_SHARE`] for a clear run (or any unsprayed run)
+/// registered onto a sprayed one: the spray changes the canopy's look, so
+/// fewer tiles register between them (0.45 on cold days with every emitter
+/// working); a clear run of another row matched 0.27 or less.
+pub const MIN_MATCHED_TILE_SHARE_CLEAR: f64 = 0.35;
+
+/// Two runs of the same row differ in scale ([`crate::register::GlobalModel::scale_x`])
+/// by at most this fraction: a standoff change of 4 ft at 20 ft. A larger
+/// difference is another camera, lens or resolution, or a very different
+/// standoff, which the classifier's geometry does not follow.
+pub const MAX_SCALE_DIFFERENCE: f64 = 0.2;
+
+/// Two runs of the same row, once registered, are at most this far apart
+/// (median residual misalignment, pixels of a 336x256 camera's panorama; a
+/// taller panorama scales it). Runs of the same row came within 0.5 px.
+pub const MAX_RESIDUAL_MEDIAN_PX: f64 = 2.0;
+
+/// Panorama height the residual limit is stated for, pixels (as in
+/// [`crate::register`]).
+const REFERENCE_HEIGHT_PX: f64 = 300.0;
+
+/// What the registration of one run onto another says about whether they
+/// are runs of the same row; written to `<row>/registration.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunMatch {
+    /// The run registered (`"baseline"`, `"clear"`).
+    pub run: String,
+    /// The run it was registered onto (`"inspection"`, `"baseline"`).
+    pub onto: String,
+    /// Local tiles that registered.
+    pub tiles_matched: usize,
+    /// Local tiles tried.
+    pub tiles_tried: usize,
+    /// `tiles_matched / tiles_tried` (0 when none was tried); at least
+    /// [`MIN_MATCHED_TILE_SHARE`] ([`MIN_MATCHED_TILE_SHARE_CLEAR`] for a clear run) for runs of one row.
+    pub matched_tile_share: f64,
+    /// Relative scale between the runs (0 = the same scale).
+    pub scale_difference: f64,
+    /// Median residual misalignment after registration, pixels.
+    pub residual_median_px: f64,
+    /// 95th-percentile residual misalignment, pixels.
+    pub residual_p95_px: f64,
+    /// Why the two are not runs of the same row, when they are not.
+    pub problem: Option<String>,
 }
 
-/// Progress callback of [`inspect_manifest`].
-pub type InspectProgress<'a> = &'a (dyn Fn(InspectEvent) + Sync);
+impl RunMatch {
+    /// The figures of `reg` (`run` registered onto `onto`, panorama `height_px`
+    /// high) and their verdict against the limits of this module (a `run`
+    /// called `"clear"` is held to [`MIN_MATCHED_TILE_SHARE_CLEAR`]).
+    pub fn of(run: &str, onto: &str, reg: &Registration, height_px: usize) -> Self {
+        let min_share = if run == "clear" {
+            MIN_MATCHED_TILE_SHARE_CLEAR
+        } else {
+            MIN_MATCHED_TILE_SHARE
+        };
+        let [matched, tried] = reg.tiles_used;
+        let share = if tried > 0 {
+            matched as f64 / tried as f64
+        } else {
+            0.0
+        };
+        let max_residual_px =
+            MAX_RESIDUAL_MEDIAN_PX * (height_px as f64 / REFERENCE_HEIGHT_PX).max(1.0);
+        let scale = reg.global.scale_x;
+        let problem = if share.is_nan() || share < min_share {
+            Some(format!(
+                "only {:.0} % of tiles register (need {:.0} %)",
+                share * 100.0,
+                min_share * 100.0
+            ))
+        } else if scale.is_nan() || scale.abs() > MAX_SCALE_DIFFERENCE {
+            Some(format!(
+                "the scales differ by {:.0} % (at most {:.0} %)",
+                scale.abs() * 100.0,
+                MAX_SCALE_DIFFERENCE * 100.0
+            ))
+        } else if reg.residual_median_px.is_nan() || reg.residual_median_px > max_residual_px {
+            Some(format!(
+                "registered, they are still {:.1} px apart (median; at most {:.1} px)",
+                reg.residual_median_px, max_residual_px
+            ))
+        } else {
+            None
+        };
+        RunMatch {
+            run: run.into(),
+            onto: onto.into(),
+            tiles_matched: matched,
+            tiles_tried: tried,
+            matched_tile_share: share,
+            scale_difference: scale,
+            residual_median_px: reg.residual_median_px,
+            residual_p95_px: reg.residual_p95_px,
+            problem,
+        }
+    }
+
+    /// A registration that failed outright.
+    fn failed(run: &str, onto: &str, e: &Error) -> Self {
+        RunMatch {
+            run: run.into(),
+            onto: onto.into(),
+            tiles_matched: 0,
+            tiles_tried: 0,
+            matched_tile_share: 0.0,
+            scale_difference: 0.0,
+            residual_median_px: f64::NAN,
+            residual_p95_px: f64::NAN,
+            problem: Some(format!("no part of them registers ({e})")),
+        }
+    }
+}
 
 /// A flight's report and the images of its processed rows.
 #[derive(Debug, Clone)]
@@ -71,6 +210,19 @@ pub struct InspectOutput {
     pub images: Vec<Option<RowImages>>,
     /// The classifier's features of each row's emitters (empty for a failed row).
     pub features: Vec<Vec<EmitterFeatures>>,
+}
+
+/// One finished row, as handed to the writer.
+#[derive(Debug, Clone)]
+pub struct RowOutcome {
+    /// The row's report entry (its warnings may still gain the flight's own).
+    pub row: ReportRow,
+    /// Its images (`None` for a failed row).
+    pub images: Option<RowImages>,
+    /// The classifier's features of its emitters (empty for a failed row).
+    pub features: Vec<EmitterFeatures>,
+    /// The registration checks of its runs (empty when it failed before them).
+    pub matches: Vec<RunMatch>,
 }
 
 /// The tool string of reports.
@@ -93,38 +245,85 @@ struct Prepared {
     clear: Option<Array2<f32>>,
     rgb: Option<Array2<f32>>,
     geometry: RowGeometry,
-    effects: Option<RowEffects>,
     warnings: Vec<String>,
+    matches: Vec<RunMatch>,
+}
+
+/// What a video's stitch says about the camera and the way it was flown.
+fn shape_of(r: &StitchResult, direction: Direction) -> ([usize; 2], bool) {
+    // `mirrored` is "the canopy moved the other way than `direction` implies";
+    // every run of a row has the same `direction`, so this is image motion.
+    let moving_right = r.mirrored != (direction == Direction::Forward);
+    ([r.width, r.height], moving_right)
+}
+
+/// Why the run `a` (named `name_a`) cannot be a run of the same row as `b`,
+/// judged from the stitches alone, or `None`.
+fn shape_problem(
+    a: &StitchResult,
+    b: &StitchResult,
+    name_b: &str,
+    direction: Direction,
+) -> Option<String> {
+    let (size_a, right_a) = shape_of(a, direction);
+    let (size_b, right_b) = shape_of(b, direction);
+    let way = |right: bool| {
+        if right {
+            "left to right"
+        } else {
+            "right to left"
+        }
+    };
+    if size_a != size_b {
+        Some(format!(
+            "its frames are {}x{}, the {name_b}'s {}x{} (another camera or resolution)",
+            size_a[0], size_a[1], size_b[0], size_b[1]
+        ))
+    } else if right_a != right_b {
+        Some(format!(
+            "it runs the other way along the row (the canopy moves {} through its frames, {} through the {name_b}'s): \
+             a time-reversed video, or one flown the other way",
+            way(right_a),
+            way(right_b)
+        ))
+    } else {
+        None
+    }
+}
+
+/// The row-failing message for the run that does not belong.
+fn mismatch(run: &str, video: &Path, others: &str, problem: &str) -> String {
+    format!(
+        "the {run} video {} does not match the {others}: {problem}; check that every video of this row is of this row, \
+         flown the same way, with the same camera",
+        video.display()
+    )
+}
+
+fn stitch_warnings(warnings: &mut Vec<String>, run: &str, r: &StitchResult) {
+    warnings.extend(r.warnings.iter().map(|w| format!("{run} stitch: {w}")));
 }
 
 fn prepare_row(
     manifest_path: &Path,
     manifest: &Manifest,
-    index: usize,
     row: &RowSpec,
     cfg: &InspectConfig,
-    progress: InspectProgress<'_>,
+    progress: &dyn Progress,
+    matches: &mut Vec<RunMatch>,
 ) -> Result<Prepared, String> {
-    let rows = manifest.rows.len();
     let mut warnings = Vec::new();
+    let direction = row.direction;
     let stitch_cfg = StitchConfig {
-        direction: row.direction,
+        direction,
         ..cfg.stitch.clone()
     };
-    let stitch = |video: &Path, stage: &'static str| {
+    let stitch = |video: &Path, run: &'static str| {
         let path = Manifest::resolve(manifest_path, video);
-        let cb = |done: u64, total: u64| {
-            progress(InspectEvent {
-                row: index,
-                rows,
-                row_id: row.id.clone(),
-                stage,
-                done,
-                total,
-            })
-        };
+        let task = progress.task(&format!("row {} {run}", row.id));
+        let cb = |done: u64, total: u64| task.update(done, total);
         stitch_video(&path, &stitch_cfg, &cb)
-            .map_err(|e| format!("{stage} video {}: {e}", video.display()))
+            .map_err(|e| format!("{run} video {}: {e}", video.display()))
     };
     // The runs are stitched at the same time, each on its own thread: each
     // decode is one sequential stream, so with a thread per video every
@@ -148,11 +347,7 @@ fn prepare_row(
         (insp, rgb.map(join), join(base), clear.map(join))
     });
     let insp = insp?;
-    warnings.extend(
-        insp.warnings
-            .iter()
-            .map(|w| format!("inspection stitch: {w}")),
-    );
+    stitch_warnings(&mut warnings, "inspection", &insp);
     let geometry = RowGeometry::new(
         row.standoff_ft,
         manifest.camera.hfov_deg,
@@ -162,32 +357,60 @@ fn prepare_row(
     )
     .map_err(|e| e.to_string())?;
     let base = base?;
-    warnings.extend(
-        base.warnings
-            .iter()
-            .map(|w| format!("baseline stitch: {w}")),
-    );
-    let clear = match clear {
-        Some(r) => {
-            let r = r?;
-            warnings.extend(r.warnings.iter().map(|w| format!("clear stitch: {w}")));
-            Some(r)
-        }
+    stitch_warnings(&mut warnings, "baseline", &base);
+    // The clear run is optional: one that cannot be used leaves the row to
+    // the no-clear method, said in view ("no clear run" leads the warning).
+    let no_clear = |why: String| {
+        format!("no clear run: {why}; this row is classified without it, from the baseline alone")
+    };
+    let clear_video = row.clear.as_deref().unwrap_or(Path::new(""));
+    let mut clear = match clear {
         None => None,
+        Some(Ok(c)) => {
+            stitch_warnings(&mut warnings, "clear", &c);
+            Some(c)
+        }
+        Some(Err(e)) => {
+            warnings.push(no_clear(e));
+            None
+        }
     };
-    let event = |done| {
-        progress(InspectEvent {
-            row: index,
-            rows,
-            row_id: row.id.clone(),
-            stage: "register",
-            done,
-            total: 2,
-        })
-    };
-    event(0);
+
+    // 1. What the stitches say: frame size and the way the canopy moves.
+    if let Some(p) = shape_problem(&base, &insp, "inspection", direction) {
+        let clear_fits_insp = clear
+            .as_ref()
+            .is_some_and(|c| shape_problem(c, &insp, "inspection", direction).is_none());
+        let clear_fits_base = clear
+            .as_ref()
+            .is_some_and(|c| shape_problem(c, &base, "baseline", direction).is_none());
+        return Err(if clear_fits_insp {
+            mismatch("baseline", &row.baseline, "inspection and clear runs", &p)
+        } else {
+            let p = shape_problem(&insp, &base, "baseline", direction).unwrap_or(p);
+            let others = if clear_fits_base {
+                "baseline and clear runs (which match each other)"
+            } else {
+                "baseline"
+            };
+            mismatch("inspection", &row.inspection, others, &p)
+        });
+    }
+    if let Some(p) = clear
+        .as_ref()
+        .and_then(|c| shape_problem(c, &insp, "inspection", direction))
+    {
+        warnings.push(no_clear(format!(
+            "the clear video {} does not match the inspection and baseline runs: {p}",
+            clear_video.display()
+        )));
+        clear = None;
+    }
+
+    // 2. Both registrations onto the inspection at once (independent).
     let fixed = &insp.panorama;
-    // Both registrations onto the inspection at once (independent).
+    let task = progress.task(&format!("row {} register", row.id));
+    task.update(0, 2);
     let (reg_b, reg_c) = rayon::join(
         || register(&base.panorama, fixed, &cfg.register),
         || {
@@ -196,7 +419,49 @@ fn prepare_row(
                 .map(|c| register(&c.panorama, fixed, &cfg.register))
         },
     );
-    let reg_b = reg_b.map_err(|e| format!("registering the baseline onto the inspection: {e}"))?;
+    let h = fixed.height;
+    let match_b = match &reg_b {
+        Ok(r) => RunMatch::of("baseline", "inspection", r, h),
+        Err(e) => RunMatch::failed("baseline", "inspection", e),
+    };
+    let match_c = reg_c.as_ref().map(|r| match r {
+        Ok(r) => RunMatch::of("clear", "inspection", r, h),
+        Err(e) => RunMatch::failed("clear", "inspection", e),
+    });
+    matches.push(match_b.clone());
+    if let Some(m) = &match_c {
+        matches.push(m.clone());
+    }
+    if let Some(p) = &match_b.problem {
+        let clear_fits_insp = match_c.as_ref().is_some_and(|m| m.problem.is_none());
+        if clear_fits_insp {
+            return Err(mismatch(
+                "baseline",
+                &row.baseline,
+                "inspection and clear runs",
+                p,
+            ));
+        }
+        // The clear run decides between the baseline and the inspection.
+        let clear_fits_base = clear.as_ref().is_some_and(|c| {
+            let m = match register(&c.panorama, &base.panorama, &cfg.register) {
+                Ok(r) => RunMatch::of("clear", "baseline", &r, base.panorama.height),
+                Err(e) => RunMatch::failed("clear", "baseline", &e),
+            };
+            let fits = m.problem.is_none();
+            matches.push(m);
+            fits
+        });
+        let others = if clear_fits_base {
+            "baseline and clear runs (which match each other)"
+        } else {
+            "baseline"
+        };
+        return Err(mismatch("inspection", &row.inspection, others, p));
+    }
+    let Ok(reg_b) = reg_b else {
+        return Err("the baseline registration failed".into());
+    };
     warnings.extend(
         reg_b
             .warnings
@@ -204,11 +469,23 @@ fn prepare_row(
             .map(|w| format!("baseline registration: {w}")),
     );
     let baseline = to_array(&reg_b.resample(&base.panorama)).map_err(|e| e.to_string())?;
-    event(1);
-    let clear_arr = match (&clear, reg_c) {
-        (Some(c), Some(reg_c)) => {
-            let reg_c =
-                reg_c.map_err(|e| format!("registering the clear run onto the inspection: {e}"))?;
+    drop(base);
+    task.update(1, 2);
+    let clear_arr = match (&clear, reg_c, &match_c) {
+        (
+            Some(_),
+            Some(_),
+            Some(RunMatch {
+                problem: Some(p), ..
+            }),
+        ) => {
+            warnings.push(no_clear(format!(
+                "the clear video {} does not match the inspection and baseline runs: {p}",
+                clear_video.display()
+            )));
+            None
+        }
+        (Some(c), Some(Ok(reg_c)), _) => {
             warnings.extend(
                 reg_c
                     .warnings
@@ -219,6 +496,7 @@ fn prepare_row(
         }
         _ => None,
     };
+    drop(clear);
     // The visible-light pass: registered onto the thermal inspection by its
     // edges; a failure here only costs the picture, not the row.
     let rgb_arr = match rgb {
@@ -228,7 +506,7 @@ fn prepare_row(
             None
         }
         Some(Ok(r)) => {
-            warnings.extend(r.warnings.iter().map(|w| format!("rgb stitch: {w}")));
+            stitch_warnings(&mut warnings, "rgb", &r);
             match register_cross_modal(&r.panorama, fixed, &cfg.register) {
                 Ok(reg) => {
                     warnings.extend(
@@ -247,7 +525,7 @@ fn prepare_row(
             }
         }
     };
-    event(2);
+    task.update(2, 2);
     let inspection = to_array(fixed).map_err(|e| e.to_string())?;
     Ok(Prepared {
         inspection,
@@ -255,8 +533,8 @@ fn prepare_row(
         clear: clear_arr,
         rgb: rgb_arr,
         geometry,
-        effects: None,
         warnings,
+        matches: std::mem::take(matches),
     })
 }
 
@@ -279,46 +557,17 @@ fn row_input<'a>(
     }
 }
 
-/// Inspects every row of the manifest at `manifest_path`.
-///
-/// # Errors
-/// [`Error::Format`] when the manifest cannot be read or is invalid. Problems
-/// of single rows are not errors: they are reported in the row's `warnings`.
-pub fn inspect_manifest(
-    manifest_path: &Path,
-    cfg: &InspectConfig,
-    progress: InspectProgress<'_>,
-) -> Result<InspectOutput, Error> {
-    let manifest = Manifest::load(manifest_path).map_err(Error::Format)?;
-    let emitters: Vec<_> = manifest
-        .rows
-        .iter()
-        .map(|r| r.emitter_positions())
-        .collect();
-    let mut prepared: Vec<Result<Prepared, String>> = manifest
-        .rows
-        .iter()
-        .enumerate()
-        .map(|(i, row)| prepare_row(manifest_path, &manifest, i, row, cfg, progress))
-        .collect();
-    // Normalise each row and read its polarity.
-    let mut readings: Vec<PolarityEstimate> = Vec::new();
-    for (i, p) in prepared.iter_mut().enumerate() {
-        let Ok(prep) = p else { continue };
-        let fx = row_effects(&row_input(&manifest, &manifest.rows[i], &emitters[i], prep));
-        match fx {
-            Ok(fx) => {
-                readings.push(fx.polarity);
-                prep.effects = Some(fx);
-            }
-            Err(e) => *p = Err(e.to_string()),
-        }
-    }
-    let mut flight_warnings = Vec::new();
-    let polarity = match (flight_polarity(&readings), manifest.weather) {
+/// The flight's polarity from the rows' readings (and the weather), and the
+/// flight-level warnings that go with it.
+fn decide_polarity(
+    readings: &[PolarityEstimate],
+    weather: Option<Weather>,
+) -> (SprayPolarity, Vec<String>) {
+    let mut warnings = Vec::new();
+    let polarity = match (flight_polarity(readings), weather) {
         (Some(est), Some(w)) => {
             if est.polarity != w.expected_polarity() {
-                flight_warnings.push(format!(
+                warnings.push(format!(
                     "the videos show a {} spray but [weather] (air {} F, water {} F) implies {}; using the videos",
                     est.polarity.as_str(),
                     w.air_temp_f,
@@ -332,62 +581,66 @@ pub fn inspect_manifest(
         (None, Some(w)) => w.expected_polarity(),
         (None, None) => SprayPolarity::Cooling,
     };
-    for r in &readings {
+    for r in readings {
         if r.polarity != polarity {
-            flight_warnings.push(format!(
+            warnings.push(format!(
                 "one row looks {} while the flight looks {}",
                 r.polarity.as_str(),
                 polarity.as_str()
             ));
         }
     }
+    (polarity, warnings)
+}
 
-    let mut rows = Vec::with_capacity(manifest.rows.len());
-    let mut images = Vec::with_capacity(manifest.rows.len());
-    let mut features = vec![Vec::new(); manifest.rows.len()];
-    for (i, (row, p)) in manifest.rows.iter().zip(prepared).enumerate() {
-        progress(InspectEvent {
-            row: i,
-            rows: manifest.rows.len(),
-            row_id: row.id.clone(),
-            stage: "classify",
-            done: 0,
-            total: 1,
-        });
-        let prep = match p {
-            Ok(p) => p,
-            Err(reason) => {
-                rows.push(ReportRow::failed(&row.id, reason));
-                images.push(None);
-                continue;
-            }
-        };
-        let input = row_input(&manifest, row, &emitters[i], &prep);
-        let Some(fx) = prep.effects.as_ref() else {
-            rows.push(ReportRow::failed(
-                &row.id,
-                "no spray effect could be measured".into(),
-            ));
-            images.push(None);
-            continue;
-        };
-        match classify_row(&input, fx, polarity, &cfg.classifier) {
-            Ok(c) => {
-                let mut warnings = prep.warnings.clone();
-                if i == 0 {
-                    warnings.extend(flight_warnings.iter().cloned());
-                }
-                warnings.extend(c.warnings);
-                features[i] = c.features;
-                let img = RowImages {
-                    inspection: prep.inspection.clone(),
-                    baseline: prep.baseline.clone(),
-                    clear: prep.clear.clone(),
-                    rgb: prep.rgb.clone(),
-                    difference: Some(c.difference),
-                    marks: c.marks,
-                };
-                rows.push(ReportRow {
+/// A stitched and registered row with its spray effects, ready to classify.
+struct Measured {
+    prep: Prepared,
+    effects: RowEffects,
+}
+
+fn measure_row(
+    manifest_path: &Path,
+    manifest: &Manifest,
+    row: &RowSpec,
+    emitters: &[orchard_formats::EmitterSpec],
+    cfg: &InspectConfig,
+    progress: &dyn Progress,
+) -> Result<Measured, (String, Vec<RunMatch>)> {
+    let mut matches = Vec::new();
+    let prep = prepare_row(manifest_path, manifest, row, cfg, progress, &mut matches)
+        .map_err(|e| (e, matches))?;
+    match row_effects(&row_input(manifest, row, emitters, &prep)) {
+        Ok(effects) => Ok(Measured { prep, effects }),
+        Err(e) => Err((e.to_string(), prep.matches)),
+    }
+}
+
+fn classify_measured(
+    manifest: &Manifest,
+    row: &RowSpec,
+    emitters: &[orchard_formats::EmitterSpec],
+    m: Measured,
+    polarity: SprayPolarity,
+    cfg: &InspectConfig,
+) -> RowOutcome {
+    let Measured { prep, effects } = m;
+    let input = row_input(manifest, row, emitters, &prep);
+    match classify_row(&input, &effects, polarity, &cfg.classifier) {
+        Ok(c) => {
+            let mut warnings = prep.warnings.clone();
+            warnings.extend(c.warnings);
+            let matches = prep.matches;
+            let img = RowImages {
+                inspection: prep.inspection,
+                baseline: prep.baseline,
+                clear: prep.clear,
+                rgb: prep.rgb,
+                difference: Some(c.difference),
+                marks: c.marks,
+            };
+            RowOutcome {
+                row: ReportRow {
                     id: row.id.clone(),
                     panorama: Some(panorama_ref(
                         &row.id,
@@ -401,16 +654,106 @@ pub fn inspect_manifest(
                     verdict_reason: c.verdict_reason,
                     start: None,
                     end: None,
-                });
-                images.push(Some(img));
-            }
-            Err(e) => {
-                rows.push(ReportRow::failed(&row.id, e.to_string()));
-                images.push(None);
+                },
+                images: Some(img),
+                features: c.features,
+                matches,
             }
         }
+        Err(e) => failed_outcome(&row.id, e.to_string(), prep.matches),
     }
-    let report = Report {
+}
+
+fn failed_outcome(id: &str, reason: String, matches: Vec<RunMatch>) -> RowOutcome {
+    RowOutcome {
+        row: ReportRow::failed(id, reason),
+        images: None,
+        features: Vec::new(),
+        matches,
+    }
+}
+
+/// Where a row stands in the streaming loop.
+struct RowState {
+    /// Its report entry.
+    row: ReportRow,
+    /// The polarity it was classified with (`None`: it failed before).
+    polarity: Option<SprayPolarity>,
+    /// Where the flight's warnings go in its warnings (after the stitch and
+    /// registration warnings, before the classifier's).
+    flight_warnings_at: usize,
+}
+
+/// Inspects every row of `manifest` one after another and hands each
+/// finished row to `sink` (again, when a row is redone with the final
+/// polarity; see the module docs). Returns the report.
+fn inspect_rows(
+    manifest_path: &Path,
+    manifest: &Manifest,
+    cfg: &InspectConfig,
+    progress: &dyn Progress,
+    sink: &mut dyn FnMut(usize, RowOutcome) -> Result<(), Error>,
+) -> Result<Report, Error> {
+    let n = manifest.rows.len() as u64;
+    let emitters: Vec<_> = manifest
+        .rows
+        .iter()
+        .map(|r| r.emitter_positions())
+        .collect();
+    let mut readings: Vec<Option<PolarityEstimate>> = vec![None; manifest.rows.len()];
+    let mut states: Vec<RowState> = Vec::with_capacity(manifest.rows.len());
+    let known = |readings: &[Option<PolarityEstimate>]| -> Vec<PolarityEstimate> {
+        readings.iter().flatten().copied().collect()
+    };
+    let mut run_row = |i: usize,
+                       fixed_polarity: Option<SprayPolarity>,
+                       readings: &mut Vec<Option<PolarityEstimate>>|
+     -> Result<RowState, Error> {
+        let row = &manifest.rows[i];
+        let measured = measure_row(manifest_path, manifest, row, &emitters[i], cfg, progress);
+        let (outcome, polarity, at) = match measured {
+            Err((reason, matches)) => (failed_outcome(&row.id, reason, matches), None, 0),
+            Ok(m) => {
+                readings[i] = Some(m.effects.polarity);
+                let polarity = fixed_polarity
+                    .unwrap_or_else(|| decide_polarity(&known(readings), manifest.weather).0);
+                let at = m.prep.warnings.len();
+                let o = classify_measured(manifest, row, &emitters[i], m, polarity, cfg);
+                let classified = o.images.is_some();
+                (o, classified.then_some(polarity), at)
+            }
+        };
+        let state = RowState {
+            row: outcome.row.clone(),
+            polarity,
+            flight_warnings_at: at,
+        };
+        sink(i, outcome)?;
+        Ok(state)
+    };
+    for i in 0..manifest.rows.len() {
+        progress.update(i as u64, n);
+        let state = run_row(i, None, &mut readings)?;
+        states.push(state);
+    }
+    let (polarity, flight_warnings) = decide_polarity(&known(&readings), manifest.weather);
+    // Rows classified with a vote the rest of the flight overturned.
+    for i in 0..states.len() {
+        if states[i].polarity.is_some_and(|p| p != polarity) {
+            states[i] = run_row(i, Some(polarity), &mut readings)?;
+        }
+    }
+    progress.update(n, n);
+    let mut rows: Vec<ReportRow> = Vec::with_capacity(states.len());
+    for (i, s) in states.into_iter().enumerate() {
+        let mut row = s.row;
+        if i == 0 && s.polarity.is_some() {
+            let at = s.flight_warnings_at.min(row.warnings.len());
+            row.warnings.splice(at..at, flight_warnings.iter().cloned());
+        }
+        rows.push(row);
+    }
+    Ok(Report {
         tool: tool_name(),
         manifest: manifest_path
             .file_name()
@@ -420,7 +763,28 @@ pub fn inspect_manifest(
         rows,
         flown_at: None,
         weather: manifest.weather,
-    };
+    })
+}
+
+/// Inspects every row of the manifest at `manifest_path`, keeping every row's
+/// images in memory (see [`inspect_to_dir`] for the streaming writer).
+///
+/// # Errors
+/// [`Error::Format`] when the manifest cannot be read or is invalid. Problems
+/// of single rows are not errors: they are reported in the row's `warnings`.
+pub fn inspect_manifest(
+    manifest_path: &Path,
+    cfg: &InspectConfig,
+    progress: &dyn Progress,
+) -> Result<InspectOutput, Error> {
+    let manifest = Manifest::load(manifest_path).map_err(Error::Format)?;
+    let mut images = vec![None; manifest.rows.len()];
+    let mut features = vec![Vec::new(); manifest.rows.len()];
+    let report = inspect_rows(manifest_path, &manifest, cfg, progress, &mut |i, o| {
+        images[i] = o.images;
+        features[i] = o.features;
+        Ok(())
+    })?;
     Ok(InspectOutput {
         report,
         images,
@@ -428,39 +792,172 @@ pub fn inspect_manifest(
     })
 }
 
+/// Refuses a manifest whose rows would share an image folder: the folder
+/// names of [`row_dir_name`] are distinct, but a case-insensitive file
+/// system (macOS, Windows) would still merge `a` and `A`.
+fn check_row_folders(manifest: &Manifest, out_dir: &Path) -> Result<(), Error> {
+    let mut seen: HashMap<String, &str> = HashMap::new();
+    for row in &manifest.rows {
+        let folder = row_dir_name(&row.id);
+        if let Some(other) = seen.insert(folder.to_lowercase(), &row.id) {
+            return Err(Error::OutputFolder {
+                path: out_dir.to_path_buf(),
+                message: format!(
+                    "rows {other:?} and {:?} would share the image folder {folder:?} on a case-insensitive \
+                     file system; give one of them another id",
+                    row.id
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn json_file<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<(), Error> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| Error::Report {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    write_atomic(path, format!("{text}\n").as_bytes())
+}
+
 /// Inspects a flight and writes `report.json`, `report.csv`, `report.html` and
-/// the row PNGs into `out_dir`, as one set ([`crate::outdir`]: checked before
-/// any work, written to a hidden sibling and renamed into place).
+/// the row folders (PNGs, `features.json`, `registration.json`) into
+/// `out_dir`, as one set ([`crate::outdir`]: checked before any work, written
+/// to a hidden sibling and renamed into place). Each row's folder is written
+/// as soon as the row is done and its images are dropped then.
 ///
 /// # Errors
-/// [`Error::OutputFolder`] when `out_dir` cannot take the outputs; as
-/// [`inspect_manifest`]; [`Error::File`]/[`Error::Image`] when writing fails.
+/// [`Error::OutputFolder`] when `out_dir` cannot take the outputs (checked
+/// before any work); as [`inspect_manifest`]; [`Error::File`]/[`Error::Image`]
+/// when writing fails.
 pub fn inspect_to_dir(
     manifest_path: &Path,
     out_dir: &Path,
     cfg: &InspectConfig,
-    progress: InspectProgress<'_>,
+    progress: &dyn Progress,
 ) -> Result<Report, Error> {
     crate::outdir::check_out_dir(out_dir)?;
-    let out = inspect_manifest(manifest_path, cfg, progress)?;
+    let manifest = Manifest::load(manifest_path).map_err(Error::Format)?;
+    check_row_folders(&manifest, out_dir)?;
     // Everything goes to a hidden staging folder that is renamed into place at the end.
     let staging = crate::outdir::Staging::new(out_dir)?;
-    let out_dir = staging.path();
-    write_report(out_dir, &out.report, &out.images)?;
-    // The classifier's evidence next to each row's images, for diagnosis.
-    for (row, f) in out.report.rows.iter().zip(&out.features) {
-        if f.is_empty() {
-            continue;
+    let dir = staging.path();
+    let mut strips: Vec<Option<String>> = vec![None; manifest.rows.len()];
+    let report = inspect_rows(manifest_path, &manifest, cfg, progress, &mut |i, o| {
+        let row_dir = dir.join(row_dir_name(&o.row.id));
+        // A row done again replaces its folder.
+        if row_dir.exists() {
+            std::fs::remove_dir_all(&row_dir).map_err(|source| Error::File {
+                path: row_dir.clone(),
+                source,
+            })?;
         }
-        let text = serde_json::to_string_pretty(f).map_err(|e| Error::Report {
-            path: out_dir.join("features.json"),
-            message: e.to_string(),
-        })?;
-        let path = out_dir
-            .join(crate::report::row_dir_name(&row.id))
-            .join("features.json");
-        crate::report::write_atomic(&path, format!("{text}\n").as_bytes())?;
-    }
+        strips[i] = None;
+        if let Some(img) = &o.images {
+            write_row_images(dir, &o.row, img)?;
+            strips[i] = Some(row_strips_html(&o.row, img)?);
+        }
+        if !o.features.is_empty() {
+            json_file(&row_dir.join("features.json"), &o.features)?;
+        }
+        if !o.matches.is_empty() {
+            json_file(&row_dir.join("registration.json"), &o.matches)?;
+        }
+        Ok(())
+    })?;
+    json_file(&dir.join("report.json"), &report)?;
+    write_atomic(&dir.join("report.csv"), report_csv(&report)?.as_bytes())?;
+    let html = report_html_from_strips(&report, &strips)?;
+    write_atomic(&dir.join("report.html"), html.as_bytes())?;
     staging.publish()?;
-    Ok(out.report)
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reg(matched: usize, tried: usize, scale: f64, residual: f64) -> Registration {
+        Registration {
+            fixed_size: [100, 100],
+            global: crate::register::GlobalModel {
+                scale_x: scale,
+                shift_x: 0.0,
+                shift_y: 0.0,
+                tilt: 0.0,
+            },
+            profile: Default::default(),
+            field: crate::register::DisplacementField {
+                origin: [0.0, 0.0],
+                step: 1.0,
+                nx: 0,
+                ny: 0,
+                d: Vec::new(),
+            },
+            grey: crate::preprocess::GreyMap::IDENTITY,
+            residual_median_px: residual,
+            residual_p95_px: residual,
+            tiles_used: [matched, tried],
+            residual_tiles: tried,
+            warnings: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn run_match_names_the_first_limit_crossed() {
+        let ok = RunMatch::of("baseline", "inspection", &reg(90, 100, 0.02, 0.3), 260);
+        assert_eq!(ok.problem, None);
+        assert!((ok.matched_tile_share - 0.9).abs() < 1e-12);
+        let few = RunMatch::of("baseline", "inspection", &reg(12, 100, 0.0, 0.3), 260);
+        assert_eq!(
+            few.problem.as_deref(),
+            Some("only 12 % of tiles register (need 60 %)")
+        );
+        let none = RunMatch::of("baseline", "inspection", &reg(0, 0, 0.0, 0.0), 260);
+        assert!(none.problem.is_some());
+        let scale = RunMatch::of("baseline", "inspection", &reg(90, 100, -0.45, 0.3), 260);
+        assert!(
+            scale.problem.as_deref().is_some_and(|p| p.contains("45 %")),
+            "{scale:?}"
+        );
+        let far = RunMatch::of("baseline", "inspection", &reg(90, 100, 0.0, 3.5), 260);
+        assert!(
+            far.problem.as_deref().is_some_and(|p| p.contains("3.5 px")),
+            "{far:?}"
+        );
+        // A 640x512 camera's panorama is twice as tall: twice the tolerance.
+        let tall = RunMatch::of("baseline", "inspection", &reg(90, 100, 0.0, 3.5), 600);
+        assert_eq!(tall.problem, None);
+        // NaN figures never pass.
+        let nan = RunMatch::of("baseline", "inspection", &reg(90, 100, f64::NAN, 0.3), 260);
+        assert!(nan.problem.is_some());
+    }
+
+    #[test]
+    fn polarity_vote_matches_the_flight_rule() {
+        let cool = PolarityEstimate {
+            polarity: SprayPolarity::Cooling,
+            confidence: 0.9,
+        };
+        let warm = PolarityEstimate {
+            polarity: SprayPolarity::Warming,
+            confidence: 0.2,
+        };
+        let (p, w) = decide_polarity(&[cool, warm], None);
+        assert_eq!(p, SprayPolarity::Cooling);
+        assert_eq!(
+            w,
+            vec!["one row looks warming while the flight looks cooling"]
+        );
+        let weather = Weather {
+            air_temp_f: 60.0,
+            water_temp_f: 80.0,
+        };
+        let (p, w) = decide_polarity(&[], Some(weather));
+        assert_eq!((p, w.len()), (SprayPolarity::Warming, 0));
+        let (p, w) = decide_polarity(&[cool], Some(weather));
+        assert_eq!(p, SprayPolarity::Cooling);
+        assert!(w[0].contains("using the videos"), "{w:?}");
+    }
 }

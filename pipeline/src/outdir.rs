@@ -11,7 +11,8 @@
 //! complete set, briefly nothing, or the new complete set: never a mix, and no
 //! stale file from an earlier run survives. A staging folder that is dropped
 //! unpublished (an error) is removed; [`remove_all_staging`] removes the ones
-//! still open, for a SIGINT/SIGTERM handler.
+//! still open, for a SIGINT/SIGTERM handler; hidden siblings of processes that
+//! are gone (SIGKILL) are removed by the next [`Staging::new`].
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -100,6 +101,42 @@ fn sibling(out: &Path, tag: &str) -> PathBuf {
     parent_of(out).join(format!(".{name}.{tag}-{}", std::process::id()))
 }
 
+/// Removes the hidden siblings of `out` (`.<name>.partial-<pid>`,
+/// `.<name>.old-<pid>`) left by processes that are gone (killed with
+/// SIGKILL, or a signal that came while a file was being written), so that
+/// a rerun leaves nothing stale beside the output either. A process counts
+/// as gone when `/proc/<pid>` does not exist; where there is no `/proc`,
+/// nothing is removed. Best effort: a sibling that cannot be removed stays
+/// hidden and is never read.
+fn remove_dead_siblings(out: &Path) {
+    let Some(name) = out.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return;
+    };
+    let proc_fs = Path::new("/proc/self");
+    if !proc_fs.exists() {
+        return;
+    }
+    let Ok(entries) = std::fs::read_dir(parent_of(out)) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let file = e.file_name().to_string_lossy().into_owned();
+        let Some(rest) = file.strip_prefix(&format!(".{name}.")) else {
+            continue;
+        };
+        let pid = rest
+            .strip_prefix("partial-")
+            .or_else(|| rest.strip_prefix("old-"))
+            .and_then(|p| p.parse::<u32>().ok());
+        if let Some(pid) = pid
+            && pid != std::process::id()
+            && !Path::new(&format!("/proc/{pid}")).exists()
+        {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
+}
+
 /// A hidden staging folder beside the final output folder.
 #[derive(Debug)]
 pub struct Staging {
@@ -115,6 +152,7 @@ impl Staging {
     /// # Errors
     /// [`Error::File`] when the folder cannot be created.
     pub fn new(out: &Path) -> Result<Self, Error> {
+        remove_dead_siblings(out);
         let dir = sibling(out, "partial");
         if dir.exists() {
             std::fs::remove_dir_all(&dir).map_err(io_err(&dir))?;
@@ -241,6 +279,30 @@ mod tests {
         remove_all_staging();
         assert!(!p.exists());
         drop(s);
+        Ok(())
+    }
+
+    #[test]
+    fn leftovers_of_dead_processes_are_removed() -> Result<(), Box<dyn std::error::Error>> {
+        let tmp = tempfile::tempdir()?;
+        let out = tmp.path().join("report");
+        // pid 0 is never a process with a /proc entry; our parent is alive.
+        let dead = tmp.path().join(".report.partial-0");
+        let old = tmp.path().join(".report.old-0");
+        let alive = tmp.path().join(format!(
+            ".report.partial-{}",
+            std::os::unix::process::parent_id()
+        ));
+        let other = tmp.path().join(".other.partial-0");
+        for d in [&dead, &old, &alive, &other] {
+            std::fs::create_dir(d)?;
+        }
+        let s = Staging::new(&out)?;
+        s.publish()?;
+        if Path::new("/proc/self").exists() {
+            assert!(!dead.exists() && !old.exists());
+        }
+        assert!(alive.exists() && other.exists());
         Ok(())
     }
 

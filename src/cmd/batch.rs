@@ -9,7 +9,9 @@ use std::process::ExitCode;
 use anyhow::Context;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use orchard_pipeline::batch::{self, FlightState, FlightStatus, Shard, Summary};
-use orchard_pipeline::inspect::{InspectConfig, InspectEvent};
+use orchard_pipeline::inspect::InspectConfig;
+
+use super::inspect::Bars;
 
 use super::util::print_json;
 
@@ -92,6 +94,15 @@ fn say(line: &str) {
     let _ = writeln!(std::io::stdout().lock(), "{line}");
 }
 
+/// A flight's line: on stdout when it is ok, on stderr (with its reason) when not.
+fn say_flight(ok: bool, line: &str) {
+    if ok {
+        say(line);
+    } else {
+        let _ = writeln!(std::io::stderr().lock(), "{line}");
+    }
+}
+
 /// One line per flight on stdout: state, name, and what is worth knowing.
 fn flight_line(verb: &str, s: &FlightStatus) -> String {
     let detail = match (&s.error, s.failed_rows.is_empty()) {
@@ -141,29 +152,20 @@ fn run_shard(args: BatchArgs) -> anyhow::Result<ExitCode> {
             && let Some(s) = batch::complete_status(&out, f)
         {
             batch::remove_leftovers(&out, &f.name)?;
-            mp.suspend(|| say(&flight_line("skip", &s)));
+            mp.suspend(|| say_flight(s.ok, &flight_line("skip", &s)));
             not_ok += usize::from(!s.ok);
             overall.inc(1);
             continue;
         }
-        let pb = mp.add(ProgressBar::new(0));
-        pb.set_style(style(
-            "{prefix:>12} {msg:<22} [{bar:30.cyan/blue}] {pos}/{len} ({eta})",
-        ));
-        pb.set_prefix(f.name.clone());
-        let on_event = |e: InspectEvent| {
-            pb.set_message(format!("row {} {}", e.row_id, e.stage));
-            pb.set_length(e.total);
-            pb.set_position(e.done);
-        };
-        let status = batch::process_flight(f, &out, &cfg, &on_event)?;
-        pb.finish_and_clear();
+        let bars = Bars::new(&mp, &f.name);
+        let status = batch::process_flight(f, &out, &cfg, &bars)?;
+        bars.finish();
         let verb = match status.state {
             FlightState::Complete if status.ok => "ok",
             _ => "FAILED",
         };
         not_ok += usize::from(!status.ok);
-        mp.suspend(|| say(&flight_line(verb, &status)));
+        mp.suspend(|| say_flight(status.ok, &flight_line(verb, &status)));
         overall.inc(1);
     }
     overall.finish_and_clear();
@@ -198,7 +200,7 @@ fn run_merge(dir: &Path, json: bool, every_flight: bool) -> anyhow::Result<ExitC
                 FlightState::Missing => "MISSING",
                 _ => "FAILED",
             };
-            say(&flight_line(verb, s));
+            say_flight(s.ok, &flight_line(verb, s));
         }
         say(&format!(
             "{} flight(s) ok, {} failed, {} missing; summary: {}",

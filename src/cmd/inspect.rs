@@ -8,7 +8,7 @@ use anyhow::{Context, bail};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use orchard_datasets::eval::{Evaluation, evaluate, polarity_name};
 use orchard_datasets::formats::{Report, Status, Truth};
-use orchard_pipeline::inspect::{InspectConfig, InspectEvent, inspect_to_dir};
+use orchard_pipeline::inspect::{InspectConfig, inspect_to_dir};
 
 use super::util::print_json;
 
@@ -60,7 +60,7 @@ fn style(template: &str) -> ProgressStyle {
         .progress_chars("=> ")
 }
 
-/// A progress bar for one flight: frames of the run being stitched.
+/// A progress bar with a label, on `mp` when given.
 fn flight_bar(mp: Option<&MultiProgress>, name: &str) -> ProgressBar {
     let pb = ProgressBar::new(0);
     let pb = match mp {
@@ -74,17 +74,65 @@ fn flight_bar(mp: Option<&MultiProgress>, name: &str) -> ProgressBar {
     pb
 }
 
-fn on_event(pb: &ProgressBar) -> impl Fn(InspectEvent) + Sync + '_ {
-    move |e: InspectEvent| {
-        let msg = format!("row {} {}", e.row_id, e.stage);
-        if pb.message() != msg {
-            pb.set_message(msg);
-            pb.set_length(e.total);
+/// The progress display of an inspection: one bar counting the flight's rows
+/// and, under it, one bar per running task (the runs of a row decoding side
+/// by side, the registration), each with its own count; a task's bar goes
+/// when the task ends.
+pub struct Bars {
+    mp: MultiProgress,
+    rows: ProgressBar,
+    prefix: String,
+}
+
+impl Bars {
+    /// A display on `mp` for the flight called `name`.
+    pub fn new(mp: &MultiProgress, name: &str) -> Self {
+        let rows = flight_bar(Some(mp), name);
+        rows.set_style(style(
+            "{prefix:>12} {msg:<22} [{bar:30.green/white}] {pos}/{len} rows ({elapsed})",
+        ));
+        rows.set_message("rows");
+        Self {
+            mp: mp.clone(),
+            rows,
+            prefix: name.to_string(),
         }
-        if e.total > 0 && pb.length() != Some(e.total) {
-            pb.set_length(e.total);
+    }
+
+    /// Removes the display.
+    pub fn finish(&self) {
+        self.rows.finish_and_clear();
+    }
+}
+
+impl orchard_common::Progress for Bars {
+    fn update(&self, done: u64, total: u64) {
+        self.rows.set_length(total);
+        self.rows.set_position(done);
+    }
+
+    fn task(&self, name: &str) -> Box<dyn orchard_common::Progress + '_> {
+        let pb = flight_bar(Some(&self.mp), &self.prefix);
+        pb.set_message(name.to_string());
+        Box::new(TaskBar(pb))
+    }
+}
+
+/// One task's bar (see [`Bars`]).
+struct TaskBar(ProgressBar);
+
+impl orchard_common::Progress for TaskBar {
+    fn update(&self, done: u64, total: u64) {
+        if self.0.length() != Some(total) {
+            self.0.set_length(total);
         }
-        pb.set_position(e.done);
+        self.0.set_position(done);
+    }
+}
+
+impl Drop for TaskBar {
+    fn drop(&mut self) {
+        self.0.finish_and_clear();
     }
 }
 
@@ -115,6 +163,24 @@ fn failed_row_ids(r: &Report) -> Vec<&str> {
 
 /// Prints the one-screen summary of a report.
 fn print_summary(report: &Report, out: &Path, elapsed_s: f64) {
+    let failed = failed_row_ids(report).len();
+    if failed == report.rows.len() {
+        // No row inspected: "0 fault(s)" would read as an all-clear.
+        println!(
+            "{}: none of its {} row(s) could be inspected (the reasons are on stderr), in {:.1} s",
+            report.manifest,
+            report.rows.len(),
+            elapsed_s
+        );
+    } else {
+        print_counts(report, elapsed_s);
+    }
+    print_rows(report);
+    println!("report: {}", out.join("report.html").display());
+}
+
+/// The counts line of [`print_summary`].
+fn print_counts(report: &Report, elapsed_s: f64) {
     println!(
         "{}: {} rows, spray {}, {} fault(s), {} not judged, in {:.1} s",
         report.manifest,
@@ -124,6 +190,10 @@ fn print_summary(report: &Report, out: &Path, elapsed_s: f64) {
         inconclusive_count(report),
         elapsed_s
     );
+}
+
+/// The fault lines (stdout) and the row notes (stderr) of [`print_summary`].
+fn print_rows(report: &Report) {
     for row in &report.rows {
         if let Some(reason) = &row.verdict_reason {
             eprintln!("row {}: NOT JUDGED: {reason}", row.id);
@@ -143,7 +213,6 @@ fn print_summary(report: &Report, out: &Path, elapsed_s: f64) {
             eprintln!("row {}: warning: {w}", row.id);
         }
     }
-    println!("report: {}", out.join("report.html").display());
 }
 
 /// Runs `orchard demo`.
@@ -174,16 +243,16 @@ pub fn run_demo(args: DemoArgs) -> anyhow::Result<ExitCode> {
         t0.elapsed().as_secs_f64()
     );
     let t1 = Instant::now();
-    let pb = flight_bar(None, "inspect");
-    let cb = on_event(&pb);
+    let mp = MultiProgress::new();
+    let bars = Bars::new(&mp, "inspect");
     let report_dir = args.out.join("report");
     let report = inspect_to_dir(
         &flight.join("flight.toml"),
         &report_dir,
         &InspectConfig::default(),
-        &cb,
+        &bars,
     )?;
-    pb.finish_and_clear();
+    bars.finish();
     print_summary(&report, &report_dir, t1.elapsed().as_secs_f64());
     if let Ok(truth) = Truth::load(&flight.join("truth.json")) {
         let e = evaluate(&truth, &report);
@@ -205,16 +274,28 @@ pub fn run_demo(args: DemoArgs) -> anyhow::Result<ExitCode> {
 
 /// Runs `orchard inspect`.
 pub fn run_inspect(args: InspectArgs) -> anyhow::Result<ExitCode> {
+    if args.manifest.is_dir() {
+        bail!(
+            "{}: is a folder, not a manifest file",
+            args.manifest.display()
+        );
+    }
     if !args.manifest.is_file() {
         bail!("{}: no such manifest file", args.manifest.display());
     }
     let t0 = Instant::now();
-    let pb = flight_bar(None, "inspect");
-    let cb = on_event(&pb);
-    let report = inspect_to_dir(&args.manifest, &args.out, &InspectConfig::default(), &cb)?;
-    pb.finish_and_clear();
+    let mp = MultiProgress::new();
+    let bars = Bars::new(&mp, "inspect");
+    let report = inspect_to_dir(&args.manifest, &args.out, &InspectConfig::default(), &bars)?;
+    bars.finish();
     if args.json {
         print_json(&report)?;
+        // The data is on stdout; the warnings a person should see, on stderr.
+        for row in &report.rows {
+            for w in &row.warnings {
+                eprintln!("row {}: warning: {w}", row.id);
+            }
+        }
     } else {
         print_summary(&report, &args.out, t0.elapsed().as_secs_f64());
     }
@@ -236,6 +317,9 @@ pub fn run_eval(args: EvalArgs) -> anyhow::Result<ExitCode> {
     let truth = Truth::load(&args.truth)?;
     let report = Report::load(&args.report)?;
     let e: Evaluation = evaluate(&truth, &report);
+    for w in e.warnings() {
+        eprintln!("warning: {w}");
+    }
     if args.json {
         print_json(&e)?;
     } else {

@@ -189,7 +189,7 @@ fn evaluate_flight_inspect(dir: &Path) -> Result<(Evaluation, Report), Error> {
     let out = crate::inspect::inspect_manifest(
         &dir.join("flight.toml"),
         &crate::inspect::InspectConfig::default(),
-        &|_| {},
+        &orchard_common::NoProgress,
     )?;
     Ok((evaluate(&truth, &out.report), out.report))
 }

@@ -263,6 +263,43 @@ fn polarity_text(p: SprayPolarity) -> &'static str {
 /// # Errors
 /// [`Error::Image`] if a panorama cannot be PNG-encoded.
 pub fn report_html(report: &Report, images: &[Option<RowImages>]) -> Result<String, Error> {
+    let strips = report
+        .rows
+        .iter()
+        .zip(images)
+        .map(|(row, img)| {
+            img.as_ref()
+                .map(|img| row_strips_html(row, img))
+                .transpose()
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    report_html_from_strips(report, &strips)
+}
+
+/// What `report.html` shows of one row's images (the legend and the stacked
+/// panorama strips, with the thumbnails embedded), for
+/// [`report_html_from_strips`]: a writer that streams rows makes it when the
+/// row is done and drops the row's full-size images.
+///
+/// # Errors
+/// [`Error::Image`] if a panorama cannot be PNG-encoded.
+pub fn row_strips_html(row: &ReportRow, img: &RowImages) -> Result<String, Error> {
+    let mut h = String::from(
+        r#"<div class="legend"><span><i class="sw" style="background:#c62828"></i>plugged</span><span><i class="sw" style="background:#e07b00"></i>partly plugged</span><span><i class="sw" style="background:#1565c0"></i>gusher</span><span>Scroll sideways to follow the row; emitter ids are on top.</span></div>"#,
+    );
+    h.push_str(&row_svg(row, img)?);
+    Ok(h)
+}
+
+/// As [`report_html`], with each row's images given as its
+/// [`row_strips_html`] (`strips[i]` belongs to `report.rows[i]`).
+///
+/// # Errors
+/// None today; the `Result` matches [`report_html`].
+pub fn report_html_from_strips(
+    report: &Report,
+    strips: &[Option<String>],
+) -> Result<String, Error> {
     let n_rows = report.rows.len();
     let failed: Vec<&ReportRow> = report
         .rows
@@ -461,11 +498,8 @@ pub fn report_html(report: &Report, images: &[Option<RowImages>]) -> Result<Stri
                 String::new()
             }
         );
-        if let Some(Some(img)) = images.get(i) {
-            h.push_str(
-                r#"<div class="legend"><span><i class="sw" style="background:#c62828"></i>plugged</span><span><i class="sw" style="background:#e07b00"></i>partly plugged</span><span><i class="sw" style="background:#1565c0"></i>gusher</span><span>Scroll sideways to follow the row; emitter ids are on top.</span></div>"#,
-            );
-            h.push_str(&row_svg(row, img)?);
+        if let Some(Some(strip)) = strips.get(i) {
+            h.push_str(strip);
         }
         h.push_str("</section>");
     }

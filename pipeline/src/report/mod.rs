@@ -21,11 +21,11 @@ mod png;
 use std::path::{Path, PathBuf};
 
 use ndarray::Array2;
-use orchard_formats::{PanoramaRef, Report};
+use orchard_formats::{PanoramaRef, Report, ReportRow};
 
 use crate::Error;
 
-pub use html::report_html;
+pub use html::{report_html, report_html_from_strips, row_strips_html};
 pub use png::{difference_rgba, grey_rgba, png_bytes};
 
 /// The rectangle of one emitter zone on the inspection panorama, pixels, for
@@ -164,27 +164,8 @@ pub fn write_report(
     images: &[Option<RowImages>],
 ) -> Result<(), Error> {
     for (row, img) in report.rows.iter().zip(images) {
-        let (Some(img), Some(pano)) = (img, &row.panorama) else {
-            continue;
-        };
-        let write_png = |rel: &str, rgba: (u32, u32, Vec<u8>)| -> Result<(), Error> {
-            let path = dir.join(rel);
-            let bytes = png_bytes(rgba.0, rgba.1, &rgba.2).map_err(|message| Error::Image {
-                path: path.clone(),
-                message,
-            })?;
-            write_atomic(&path, &bytes)
-        };
-        write_png(&pano.inspection, grey_rgba(&img.inspection))?;
-        write_png(&pano.baseline, grey_rgba(&img.baseline))?;
-        if let (Some(rel), Some(c)) = (&pano.clear, &img.clear) {
-            write_png(rel, grey_rgba(c))?;
-        }
-        if let (Some(rel), Some(r)) = (&pano.rgb, &img.rgb) {
-            write_png(rel, grey_rgba(r))?;
-        }
-        if let (Some(rel), Some(d)) = (&pano.difference, &img.difference) {
-            write_png(rel, difference_rgba(d))?;
+        if let Some(img) = img {
+            write_row_images(dir, row, img)?;
         }
     }
     let json = serde_json::to_string_pretty(report).map_err(|e| Error::Report {
@@ -195,6 +176,37 @@ pub fn write_report(
     write_atomic(&dir.join("report.csv"), report_csv(report)?.as_bytes())?;
     let html = report_html(report, images)?;
     write_atomic(&dir.join("report.html"), html.as_bytes())?;
+    Ok(())
+}
+
+/// Writes one row's PNGs (the paths of its `panorama` entry) into `dir`; a row
+/// without a `panorama` has none.
+///
+/// # Errors
+/// [`Error::Image`] when a PNG cannot be encoded, [`Error::File`] when it cannot be written.
+pub fn write_row_images(dir: &Path, row: &ReportRow, img: &RowImages) -> Result<(), Error> {
+    let Some(pano) = &row.panorama else {
+        return Ok(());
+    };
+    let write_png = |rel: &str, rgba: (u32, u32, Vec<u8>)| -> Result<(), Error> {
+        let path = dir.join(rel);
+        let bytes = png_bytes(rgba.0, rgba.1, &rgba.2).map_err(|message| Error::Image {
+            path: path.clone(),
+            message,
+        })?;
+        write_atomic(&path, &bytes)
+    };
+    write_png(&pano.inspection, grey_rgba(&img.inspection))?;
+    write_png(&pano.baseline, grey_rgba(&img.baseline))?;
+    if let (Some(rel), Some(c)) = (&pano.clear, &img.clear) {
+        write_png(rel, grey_rgba(c))?;
+    }
+    if let (Some(rel), Some(r)) = (&pano.rgb, &img.rgb) {
+        write_png(rel, grey_rgba(r))?;
+    }
+    if let (Some(rel), Some(d)) = (&pano.difference, &img.difference) {
+        write_png(rel, difference_rgba(d))?;
+    }
     Ok(())
 }
 
