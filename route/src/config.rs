@@ -501,6 +501,8 @@ mod fuzz {
                     );
                     prop_assert!(r.line.length_ft() <= crate::model::MAX_ROW_LENGTH_FT);
                 }
+                // Planning a valid orchard ends too (a plan or an error).
+                let _ = crate::plan_coverage(&o, o.config.flight.wind_mps);
             }
         }
         prop_assert!(t0.elapsed().as_secs_f64() < 2.0, "slow: {text}");
