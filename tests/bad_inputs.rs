@@ -81,6 +81,7 @@ fn fails_cleanly(dir: &Path, args: &[&str], needles: &[&str]) -> String {
     err
 }
 
+#[cfg(feature = "vision")]
 const MANIFEST: &str = r#"
 [camera]
 hfov_deg = 45.0
