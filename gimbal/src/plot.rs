@@ -12,7 +12,7 @@ use crate::Error;
 use crate::config::{AXIS_NAMES, GimbalConfig};
 use crate::linear::AxisModel;
 use crate::metrics::Recording;
-use crate::track::TrackReport;
+use crate::track::{FrameTrackReport, TrackReport};
 
 type DrawResult = Result<(), Box<dyn std::error::Error>>;
 
@@ -488,4 +488,58 @@ where
 /// [`Error::GimbalPlot`] when drawing or writing fails.
 pub fn track(r: &TrackReport, path: &Path) -> Result<(), Error> {
     with_backend!(path, (1200, 1000), draw_track, r)
+}
+
+fn draw_track_frames<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    r: &FrameTrackReport,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let panels = root.split_evenly((2, 1));
+    let runs = [&r.hold, &r.servo, &r.adaptive];
+    let n = runs.iter().map(|x| x.series.len()).min().unwrap_or(0);
+    let t: Vec<f64> = r.hold.series[..n].iter().map(|v| v[0]).collect();
+    let col = |k: usize| -> Vec<Vec<f64>> {
+        runs.iter()
+            .map(|x| x.series[..n].iter().map(|v| v[k]).collect())
+            .collect()
+    };
+    let names = [
+        "no tracking (gimbal holds)",
+        "integrating servo",
+        "adaptive (RLS)",
+    ];
+    series_panel(
+        &panels[0],
+        "Tracking from frames: band offset the loop sees (measured)",
+        "offset (px)",
+        &t,
+        &col(3),
+        &names,
+    )?;
+    let truth = col(5);
+    if truth.iter().flatten().any(|v| v.is_finite()) {
+        series_panel(
+            &panels[1],
+            "Where the band truly is (ground truth of the render)",
+            "true offset (px)",
+            &t,
+            &truth,
+            &names,
+        )?;
+    }
+    Ok(())
+}
+
+/// Tracking-from-frames plot: the band's offset from the image centre along
+/// the row without tracking, with the servo and with the adaptive loop, as
+/// measured and (with a ground truth) as it truly is.
+///
+/// # Errors
+/// [`Error::GimbalPlot`] when drawing or writing fails.
+pub fn track_frames(r: &FrameTrackReport, path: &Path) -> Result<(), Error> {
+    with_backend!(path, (1200, 800), draw_track_frames, r)
 }

@@ -9,9 +9,15 @@
 //! | `t_s` | s | exposure time of the frame |
 //! | `canopy_row_px` | px | image row of the canopy band's centre, 0 at the top edge; empty when the band was not found |
 //! | `camera_tilt_down_deg` | deg | optional: the recording camera's downward tilt from level at exposure (0 when absent: a level camera) |
+//! | `confidence` | 0..1 | optional: the image measure's confidence in the row (absent: trusted) |
 //!
-//! or JSON `{"image_height_px": H, "vfov_deg": V, "frames": [{"t_s": .., "canopy_row_px": .. or null, "camera_tilt_down_deg": ..}, ..]}`
+//! or JSON `{"image_height_px": H, "vfov_deg": V, "frames": [{"t_s": .., "canopy_row_px": .. or null, "camera_tilt_down_deg": .., "confidence": ..}, ..]}`
 //! (the CSV form takes `H` and `V` from the caller). Times must increase.
+//! `orchard_pipeline::canopy_track` writes this format from a row video, and
+//! the dataset renderer's `R-canopy.csv` (the band's true row in each frame)
+//! is a file of the same form, so it can stand as a perfect measurement or
+//! as the ground truth a measured run is scored against
+//! ([`super::track_frames_scored`]).
 //!
 //! # Method
 //! A frame fixes the canopy band's elevation below the horizon in the world:
@@ -24,6 +30,28 @@
 //! interpolated between frames). Each frame is delivered to the outer loop
 //! after the processing latency to the loops of [`super::Strategy`]
 //! ([`super::Strategy::Hold`]: the gimbal holds its initial pitch, no tracking).
+//!
+//! What closing the loop through a pre-recorded video means physically: the
+//! video was filmed with the recording camera's pointing fixed (to the drone,
+//! or by a gimbal that did not track), so its frames cannot show what a
+//! tracking camera would have seen. What they do fix is the line of sight
+//! from the drone to the band in the world, once the recording camera's own
+//! attitude at exposure (the drone's or gimbal's attitude log: a measured
+//! px offset `r - H/2` becomes the angle `atan((r - H/2) / f)` below the
+//! boresight through the vertical field of view and the resolution) is added.
+//! For the small pointing changes of tracking (a few degrees, the band stays
+//! inside the frame and the drone's track is the recorded one) the band's
+//! direction does not depend on where the camera points, so a simulated
+//! camera that points elsewhere would see the same band at the offset above.
+//! The simulated gimbal then brings its own dynamics and its own drone
+//! disturbances (the flight profile: manoeuvres, 2 deg RMS gust attitude,
+//! vibration), which it rejects imperfectly; the drone pitch that moved the
+//! recorded band is removed by the attitude log and does not reach the
+//! simulated camera (a gimbal isolates it). The residual is reported in px of
+//! the simulated image. Limits: the simulated camera sees only the recorded
+//! band's elevation, not a re-rendered image (a measure that fails on the
+//! recorded frame fails in the replay too); the recording camera's roll and
+//! the lens's distortion are ignored.
 
 use std::path::Path;
 
@@ -41,6 +69,9 @@ pub struct CanopyFrame {
     /// Downward tilt of the recording camera at exposure, deg (default 0).
     #[serde(default)]
     pub camera_tilt_down_deg: f64,
+    /// Confidence of the image measure in `canopy_row_px`, 0..1 (`None`: trusted).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub confidence: Option<f64>,
 }
 
 /// A source of per-frame canopy measurements (an image measure of a row
@@ -129,6 +160,9 @@ impl FrameLog {
             {
                 return Err(bad(format!("frame {k}"), "values must be finite"));
             }
+            if f.confidence.is_some_and(|c| !(0.0..=1.0).contains(&c)) {
+                return Err(bad(format!("frame {k}"), "confidence must be within 0..1"));
+            }
         }
         if self.frames.iter().all(|f| f.canopy_row_px.is_none()) {
             return Err(bad("frames", "the canopy was not found in any frame"));
@@ -153,6 +187,7 @@ impl FrameLog {
         let i_row =
             find("canopy_row_px").ok_or_else(|| bad("line 1", "no `canopy_row_px` column"))?;
         let i_tilt = find("camera_tilt_down_deg");
+        let i_conf = find("confidence");
         let mut frames = Vec::new();
         for (n, line) in lines {
             let loc = format!("line {}", n + 1);
@@ -172,10 +207,15 @@ impl FrameLog {
                 Some(i) => num(i, "camera_tilt_down_deg")?.unwrap_or(0.0),
                 None => 0.0,
             };
+            let confidence = match i_conf {
+                Some(i) => num(i, "confidence")?,
+                None => None,
+            };
             frames.push(CanopyFrame {
                 t_s,
                 canopy_row_px,
                 camera_tilt_down_deg,
+                confidence,
             });
         }
         let log = Self {
@@ -214,18 +254,22 @@ impl FrameLog {
         }
     }
 
-    /// The CSV form of the log.
+    /// The CSV form of the log (a `confidence` column when any frame has one).
     pub fn to_csv(&self) -> String {
-        let mut s = String::from("t_s,canopy_row_px,camera_tilt_down_deg\n");
+        let conf = self.frames.iter().any(|f| f.confidence.is_some());
+        let mut s = String::from("t_s,canopy_row_px,camera_tilt_down_deg");
+        s.push_str(if conf { ",confidence\n" } else { "\n" });
         for f in &self.frames {
             let row = f
                 .canopy_row_px
                 .map(|r| format!("{r:.3}"))
                 .unwrap_or_default();
-            s.push_str(&format!(
-                "{:.6},{row},{:.4}\n",
-                f.t_s, f.camera_tilt_down_deg
-            ));
+            s.push_str(&format!("{:.6},{row},{:.4}", f.t_s, f.camera_tilt_down_deg));
+            if conf {
+                let c = f.confidence.map(|c| format!("{c:.3}")).unwrap_or_default();
+                s.push_str(&format!(",{c}"));
+            }
+            s.push('\n');
         }
         s
     }
@@ -281,6 +325,7 @@ impl SyntheticRow {
                     t_s: t,
                     canopy_row_px: row,
                     camera_tilt_down_deg: tilt,
+                    confidence: None,
                 }
             })
             .collect();
@@ -329,6 +374,19 @@ mod tests {
                 Err(e) => assert!(e.to_string().contains(needle), "{text:?}: {e}"),
             }
         }
+    }
+
+    #[test]
+    fn confidence_column_round_trips_and_is_checked() -> Result<(), Error> {
+        let text = "t_s,canopy_row_px,confidence\n0,100,0.9\n0.1,101,\n";
+        let log = FrameLog::from_csv(text, 256.0, 35.0)?;
+        assert_eq!(log.frames[0].confidence, Some(0.9));
+        assert_eq!(log.frames[1].confidence, None);
+        let again = FrameLog::from_csv(&log.to_csv(), 256.0, 35.0)?;
+        assert_eq!(again.frames[0].confidence, Some(0.9));
+        let e = FrameLog::from_csv("t_s,canopy_row_px,confidence\n0,1,2\n1,1,0\n", 256.0, 35.0);
+        assert!(e.is_err_and(|e| e.to_string().contains("confidence")));
+        Ok(())
     }
 
     #[test]

@@ -70,6 +70,9 @@ pub struct TrackConfig {
     pub servo_gain: f64,
     /// Seed. Default 11.
     pub seed: u64,
+    /// Replayed frames whose measure reports a lower confidence are treated
+    /// as "band not found". Default 0.25.
+    pub min_confidence: f64,
 }
 
 impl Default for TrackConfig {
@@ -90,6 +93,7 @@ impl Default for TrackConfig {
             forgetting: 0.97,
             servo_gain: 0.3,
             seed: 11,
+            min_confidence: 0.25,
         }
     }
 }
@@ -133,6 +137,9 @@ impl TrackConfig {
         }
         if !(self.forgetting > 0.5 && self.forgetting <= 1.0) {
             return bad("forgetting", "must be within (0.5, 1]");
+        }
+        if !(0.0..=1.0).contains(&self.min_confidence) {
+            return bad("min_confidence", "must be within 0..1");
         }
         if !(self.servo_gain > 0.0 && self.servo_gain < 2.0) {
             return bad("servo_gain", "must be within (0, 2)");
@@ -183,8 +190,12 @@ struct TrackHook<'a> {
     sum_sq_px: f64,
     n: f64,
     peak_px: f64,
-    /// Samples `(t, true target deg, camera pitch deg, offset px, drift estimate deg/s)` at 100 Hz.
-    series: Vec<[f64; 5]>,
+    /// Against the ground truth of replayed frames: sum of squares, peak, px.
+    sum_sq_true_px: f64,
+    peak_true_px: f64,
+    /// Samples `(t, target deg, camera pitch deg, offset px, drift estimate
+    /// deg/s, true offset px)` at 100 Hz (the last NaN without a truth).
+    series: Vec<[f64; 6]>,
     tick: u64,
     warmup_s: f64,
     /// Replayed frames: `(exposure time, elevation)` of the frames where the
@@ -196,19 +207,25 @@ struct Replay {
     frames: Vec<(f64, f64)>,
     focal_px: f64,
     next: usize,
+    /// The band's true elevation `(t, rad)` (a renderer's ground truth), for scoring.
+    truth: Option<Vec<(f64, f64)>>,
+}
+
+/// Linear interpolation in a time series of `(t, value)`, held at the ends.
+fn interpolate(f: &[(f64, f64)], t: f64) -> f64 {
+    let k = f.partition_point(|s| s.0 <= t);
+    match (k.checked_sub(1).and_then(|i| f.get(i)), f.get(k)) {
+        (Some(a), Some(b)) => a.1 + (b.1 - a.1) * (t - a.0) / (b.0 - a.0),
+        (Some(a), None) => a.1,
+        (None, Some(b)) => b.1,
+        (None, None) => 0.0,
+    }
 }
 
 impl Replay {
     /// The band's elevation at `t`, interpolated between frames.
     fn elevation(&self, t: f64) -> f64 {
-        let f = &self.frames;
-        let k = f.partition_point(|s| s.0 <= t);
-        match (k.checked_sub(1).and_then(|i| f.get(i)), f.get(k)) {
-            (Some(a), Some(b)) => a.1 + (b.1 - a.1) * (t - a.0) / (b.0 - a.0),
-            (Some(a), None) => a.1,
-            (None, Some(b)) => b.1,
-            (None, None) => 0.0,
-        }
+        interpolate(&self.frames, t)
     }
 }
 
@@ -320,11 +337,23 @@ impl Hook for TrackHook<'_> {
                 Strategy::Hold => {}
             }
         }
+        let true_px = match &self.replay {
+            Some(Replay {
+                truth: Some(tr),
+                focal_px,
+                ..
+            }) => focal_px * (interpolate(tr, t) - self.cam_pitch).tan(),
+            _ => f64::NAN,
+        };
         if t >= self.warmup_s {
             let e_px = self.offset_px(self.target - self.cam_pitch);
             self.sum_sq_px += e_px * e_px;
             self.n += 1.0;
             self.peak_px = self.peak_px.max(e_px.abs());
+            if true_px.is_finite() {
+                self.sum_sq_true_px += true_px * true_px;
+                self.peak_true_px = self.peak_true_px.max(true_px.abs());
+            }
         }
         if self
             .tick
@@ -336,6 +365,7 @@ impl Hook for TrackHook<'_> {
                 self.cam_pitch.to_degrees(),
                 self.offset_px(self.target - self.cam_pitch),
                 self.theta[1].to_degrees(),
+                true_px,
             ]);
         }
         self.tick += 1;
@@ -368,15 +398,24 @@ pub struct TrackRun {
     pub rms_offset_px: f64,
     /// Peak offset, px.
     pub peak_offset_px: f64,
+    /// Replayed frames with a ground truth: RMS offset of where the band truly
+    /// is from the image centre, px (the figure that counts: the loop only sees
+    /// the measure, which has its own errors).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rms_true_offset_px: Option<f64>,
+    /// Peak of that offset, px.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak_true_offset_px: Option<f64>,
     /// Final drift estimate, deg/s (adaptive only).
     pub drift_estimate_deg_s: f64,
     /// True mean drift of the target elevation over the last 5 s, deg/s.
     pub drift_true_deg_s: f64,
     /// Whether the gimbal loop diverged.
     pub diverged: Option<String>,
-    /// `(t, target deg, camera pitch deg, offset px, drift estimate deg/s)` at 100 Hz.
+    /// `(t, target deg, camera pitch deg, offset px, drift estimate deg/s,
+    /// true offset px or NaN)` at 100 Hz.
     #[serde(skip)]
-    pub series: Vec<[f64; 5]>,
+    pub series: Vec<[f64; 6]>,
 }
 
 /// Both strategies on the same drone drift, sensor noise and gusts.
@@ -444,6 +483,8 @@ fn run_one(
         sum_sq_px: 0.0,
         n: 0.0,
         peak_px: 0.0,
+        sum_sq_true_px: 0.0,
+        peak_true_px: 0.0,
         series: Vec::with_capacity((tc.duration_s * 100.0) as usize + 2),
         tick: 0,
         warmup_s: 2.0_f64.min(tc.duration_s / 2.0),
@@ -459,7 +500,8 @@ fn run_one(
         },
         &mut h,
     );
-    let tail: Vec<&[f64; 5]> = h
+    let scored = h.replay.as_ref().is_some_and(|r| r.truth.is_some());
+    let tail: Vec<&[f64; 6]> = h
         .series
         .iter()
         .filter(|s| s[0] >= tc.duration_s - 5.0)
@@ -472,6 +514,8 @@ fn run_one(
         strategy,
         rms_offset_px: (h.sum_sq_px / h.n.max(1.0)).sqrt(),
         peak_offset_px: h.peak_px,
+        rms_true_offset_px: scored.then(|| (h.sum_sq_true_px / h.n.max(1.0)).sqrt()),
+        peak_true_offset_px: scored.then_some(h.peak_true_px),
         drift_estimate_deg_s: if strategy == Strategy::Adaptive {
             h.theta[1].to_degrees()
         } else {
@@ -480,6 +524,34 @@ fn run_one(
         drift_true_deg_s: drift_true,
         diverged: s.diverged,
         series: h.series,
+    }
+}
+
+/// RMS and peak of an offset series, px.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct OffsetStats {
+    /// RMS, px.
+    pub rms_px: f64,
+    /// Peak of the absolute value, px.
+    pub peak_px: f64,
+    /// Samples.
+    pub n: usize,
+}
+
+impl OffsetStats {
+    /// Statistics of `values` (`None` when empty).
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Option<Self> {
+        let (mut sq, mut peak, mut n) = (0.0, 0.0f64, 0usize);
+        for v in values {
+            sq += v * v;
+            peak = peak.max(v.abs());
+            n += 1;
+        }
+        (n > 0).then(|| Self {
+            rms_px: (sq / n as f64).sqrt(),
+            peak_px: peak,
+            n,
+        })
     }
 }
 
@@ -494,19 +566,35 @@ pub struct FrameTrackReport {
     pub adaptive: TrackRun,
     /// Frames in the log, and those where the band was found.
     pub frames: usize,
-    /// Frames where the band was found.
+    /// Frames where the band was found (with at least the minimum confidence).
     pub frames_found: usize,
     /// Length of the replay, s.
     pub duration_s: f64,
     /// Improvement of the RMS band offset of the better tracking loop over no tracking, %.
     pub improvement_pct: f64,
+    /// The band's measured offset from the image centre in the recorded
+    /// video itself (the recording camera's fixed pointing: no gimbal
+    /// tracking, its pitch disturbances included), px.
+    pub recorded: Option<OffsetStats>,
+    /// With a ground truth: the band's true offset from the image centre in
+    /// the recorded video, px.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recorded_true: Option<OffsetStats>,
+    /// With a ground truth: the measure's error (measured minus true row) on
+    /// the frames where both exist, px.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub measure_error: Option<OffsetStats>,
+    /// With a ground truth: improvement of the true RMS offset of the better
+    /// tracking loop over no tracking (the gimbal holding), %.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub improvement_true_pct: Option<f64>,
 }
 
 /// Replays per-frame canopy measurements through the gimbal simulation
 /// under the flight profile, with each outer loop (see [`frames`]). The
 /// replay lasts from the first to the last frame; `tc.latency_s`,
-/// `tc.servo_gain` and `tc.forgetting` are used, its synthetic-drone fields
-/// are not.
+/// `tc.servo_gain`, `tc.forgetting` and `tc.min_confidence` are used, its
+/// synthetic-drone fields are not.
 ///
 /// # Errors
 /// [`Error::InvalidConfig`] for a bad gimbal or tracking config, and
@@ -516,10 +604,32 @@ pub fn track_frames(
     tc: &TrackConfig,
     log: &dyn CanopyMeasurements,
 ) -> Result<FrameTrackReport, Error> {
+    track_frames_scored(cfg, tc, log, None)
+}
+
+/// [`track_frames`], also scored against a ground truth of where the band
+/// really is in each recorded frame (`truth`, e.g. the renderer's
+/// `R-canopy.csv`, times on the same clock as `log`): each run then reports
+/// the true offset of the band from the simulated camera's image centre,
+/// `f tan(e_true(t) - c(t))` with `e_true` the truth's elevation and `c` the
+/// simulated camera's pitch, next to the offset the loop itself sees.
+///
+/// # Errors
+/// As [`track_frames`], and [`Error::Frames`] when the truth has fewer than
+/// two frames with the band or another image geometry.
+pub fn track_frames_scored(
+    cfg: &GimbalConfig,
+    tc: &TrackConfig,
+    log: &dyn CanopyMeasurements,
+    truth: Option<&dyn CanopyMeasurements>,
+) -> Result<FrameTrackReport, Error> {
     cfg.validate()?;
+    tc.validate()?;
     let all = log.frames();
     let t0 = all.first().map_or(0.0, |f| f.t_s);
+    let trusted = |k: usize| all[k].confidence.is_none_or(|c| c >= tc.min_confidence);
     let found: Vec<(f64, f64)> = (0..all.len())
+        .filter(|&k| trusted(k))
         .filter_map(|k| log.elevation_rad(k).map(|e| (all[k].t_s - t0, e)))
         .collect();
     if found.len() < 2 {
@@ -528,6 +638,36 @@ pub fn track_frames(
             message: "the canopy band was found in fewer than two frames".into(),
         });
     }
+    let truth_series = match truth {
+        None => None,
+        Some(tr) => {
+            if (tr.image_height_px() - log.image_height_px()).abs() > 1e-9
+                || (tr.vfov_deg() - log.vfov_deg()).abs() > 1e-6
+            {
+                return Err(Error::Frames {
+                    location: "truth".into(),
+                    message: format!(
+                        "the truth's image ({} px, {} deg) is not the measurement's ({} px, {} deg)",
+                        tr.image_height_px(),
+                        tr.vfov_deg(),
+                        log.image_height_px(),
+                        log.vfov_deg()
+                    ),
+                });
+            }
+            let fr = tr.frames();
+            let s: Vec<(f64, f64)> = (0..fr.len())
+                .filter_map(|k| tr.elevation_rad(k).map(|e| (fr[k].t_s - t0, e)))
+                .collect();
+            if s.len() < 2 {
+                return Err(Error::Frames {
+                    location: "truth".into(),
+                    message: "the truth has the band in fewer than two frames".into(),
+                });
+            }
+            Some(s)
+        }
+    };
     let duration_s = found[found.len() - 1].0.max(all[all.len() - 1].t_s - t0);
     let tc = TrackConfig {
         duration_s,
@@ -538,15 +678,62 @@ pub fn track_frames(
         frames: found.clone(),
         focal_px: log.focal_px(),
         next: 0,
+        truth: truth_series.clone(),
     };
     let hold = run_one(cfg, &tc, Strategy::Hold, Some(replay()));
     let servo = run_one(cfg, &tc, Strategy::Servo, Some(replay()));
     let adaptive = run_one(cfg, &tc, Strategy::Adaptive, Some(replay()));
-    let best = servo.rms_offset_px.min(adaptive.rms_offset_px);
-    let improvement_pct = if hold.rms_offset_px > 0.0 {
-        (1.0 - best / hold.rms_offset_px) * 100.0
-    } else {
-        0.0
+    let gain = |best: f64, base: f64| {
+        if base > 0.0 {
+            (1.0 - best / base) * 100.0
+        } else {
+            0.0
+        }
+    };
+    let improvement_pct = gain(
+        servo.rms_offset_px.min(adaptive.rms_offset_px),
+        hold.rms_offset_px,
+    );
+    let improvement_true_pct = match (
+        hold.rms_true_offset_px,
+        servo.rms_true_offset_px,
+        adaptive.rms_true_offset_px,
+    ) {
+        (Some(h), Some(s), Some(a)) => Some(gain(s.min(a), h)),
+        _ => None,
+    };
+    // The recorded video itself: offsets from the image centre, after the
+    // same warm-up the runs skip.
+    let centre = log.image_height_px() / 2.0;
+    let warmup = 2.0_f64.min(duration_s / 2.0);
+    let after = |f: &&frames::CanopyFrame| f.t_s - t0 >= warmup;
+    let recorded = OffsetStats::of(
+        all.iter()
+            .filter(after)
+            .filter_map(|f| f.canopy_row_px.map(|r| r - centre)),
+    );
+    let (recorded_true, measure_error) = match truth {
+        None => (None, None),
+        Some(tr) => {
+            let tf = tr.frames();
+            let rows: Vec<(f64, f64)> = tf
+                .iter()
+                .filter_map(|f| f.canopy_row_px.map(|r| (f.t_s - t0, r)))
+                .collect();
+            let rec = OffsetStats::of(
+                tf.iter()
+                    .filter(after)
+                    .filter_map(|f| f.canopy_row_px.map(|r| r - centre)),
+            );
+            let err = OffsetStats::of(all.iter().filter_map(|f| {
+                let r = f.canopy_row_px?;
+                let t = f.t_s - t0;
+                let inside = rows.first().is_some_and(|a| a.0 <= t + 1e-9)
+                    && rows.last().is_some_and(|b| b.0 >= t - 1e-9);
+                inside.then(|| r - interpolate(&rows, t))
+            }));
+            (rec, err)
+        }
     };
     Ok(FrameTrackReport {
         hold,
@@ -556,6 +743,10 @@ pub fn track_frames(
         frames_found: found.len(),
         duration_s,
         improvement_pct,
+        recorded,
+        recorded_true,
+        measure_error,
+        improvement_true_pct,
     })
 }
 
@@ -632,6 +823,47 @@ mod tests {
             "{r:?}"
         );
         assert!(r.improvement_pct > 75.0);
+        Ok(())
+    }
+
+    #[test]
+    fn scoring_against_the_truth_sees_the_measure_noise() -> Result<(), Error> {
+        use frames::SyntheticRow;
+        // The noisy frames are the measurement; the same row without noise
+        // is the truth (a renderer's ground truth of the band).
+        let row = |noise: f64| SyntheticRow {
+            duration_s: 12.0,
+            frame_rate_hz: 30.0,
+            standoff_m: 9.1,
+            image_height_px: 256.0,
+            vfov_deg: 35.0,
+            row_noise_px: noise,
+            seed: 5,
+        };
+        let height = |t: f64| 0.2 + 0.6 * (t / 12.0) + 0.25 * (0.5 * t).sin();
+        let pitch = |t: f64| 3.0 * (1.6 * t).sin();
+        let measured = row(1.5).render(height, pitch);
+        let truth = row(0.0).render(height, pitch);
+        let mut cfg = GimbalConfig::default();
+        cfg.sim.duration_s = 12.0;
+        let r = track_frames_scored(&cfg, &TrackConfig::default(), &measured, Some(&truth))?;
+        // The measure's error is the injected noise (1.5 px RMS).
+        let err = r.measure_error.ok_or(Error::Frames {
+            location: "test".into(),
+            message: "no measure error".into(),
+        })?;
+        assert!((err.rms_px - 1.5).abs() < 0.2, "{err:?}");
+        // The recorded video's true offset is the pitch and the height change:
+        // f tan(3 deg) = 12.2 px of swing at this geometry alone.
+        let rec = r.recorded_true.map_or(0.0, |s| s.peak_px);
+        assert!(rec > 12.0, "{rec}");
+        let h = r.hold.rms_true_offset_px.unwrap_or(0.0);
+        let s = r.servo.rms_true_offset_px.unwrap_or(f64::INFINITY);
+        assert!(s < 0.5 * h, "servo {s} vs hold {h}");
+        // Tracking cannot beat the measure: the true residual stays above
+        // the noise the loop averages (gain 0.3 per frame: about 0.4 of it).
+        assert!(s > 0.2 * err.rms_px, "{s}");
+        assert!(r.improvement_true_pct.is_some_and(|p| p > 50.0));
         Ok(())
     }
 }

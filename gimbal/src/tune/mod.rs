@@ -21,6 +21,7 @@ mod sweep;
 
 use std::time::Instant;
 
+use orchard_common::Progress;
 use serde::Serialize;
 
 use crate::Error;
@@ -107,8 +108,8 @@ pub struct TuneResult {
     pub config: GimbalConfig,
 }
 
-/// Tunes every axis of `cfg` with `method`; `progress(axis)` is called when an
-/// axis is done.
+/// Tunes every axis of `cfg` with `method`; `progress.update(done, 3)` is
+/// called as each axis is done (`done` = 1, 2, 3).
 ///
 /// # Errors
 /// [`Error::InvalidConfig`] for a bad config, [`Error::Tuning`] when a method
@@ -116,7 +117,7 @@ pub struct TuneResult {
 pub fn tune(
     cfg: &GimbalConfig,
     method: Method,
-    progress: &mut dyn FnMut(usize),
+    progress: &dyn Progress,
 ) -> Result<TuneResult, Error> {
     cfg.validate()?;
     let mut out = cfg.clone();
@@ -134,7 +135,7 @@ pub fn tune(
             details,
             elapsed_s: t0.elapsed().as_secs_f64(),
         });
-        progress(i);
+        progress.update(i as u64 + 1, AXIS_NAMES.len() as u64);
     }
     Ok(TuneResult {
         method: method.name().to_string(),

@@ -652,7 +652,7 @@ mod tests {
         let r = super::super::tune(
             cfg,
             super::super::Method::Relay(RelayRule::AstromHagglund),
-            &mut |_| {},
+            &orchard_common::NoProgress,
         )?;
         for (i, ax) in r.axes.iter().enumerate() {
             let d = &ax.details;
@@ -700,7 +700,12 @@ mod tests {
         let mut cfg = GimbalConfig::default();
         cfg.sim.duration_s = 10.0;
         let relay = check_tuning(&cfg, "default")?;
-        let opt = super::super::tune(&cfg, super::super::Method::Optimize, &mut |_| {})?.config;
+        let opt = super::super::tune(
+            &cfg,
+            super::super::Method::Optimize,
+            &orchard_common::NoProgress,
+        )?
+        .config;
         let (r, o) = (
             crate::metrics::evaluate(&relay)?,
             crate::metrics::evaluate(&opt)?,
