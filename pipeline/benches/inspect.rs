@@ -114,7 +114,11 @@ fn main() -> BoxResult<()> {
     let mut out = None;
     for _ in 0..REPEATS {
         let t = Instant::now();
-        let o = inspect_manifest(&manifest_path, &InspectConfig::default(), &orchard_common::NoProgress)?;
+        let o = inspect_manifest(
+            &manifest_path,
+            &InspectConfig::default(),
+            &orchard_common::NoProgress,
+        )?;
         inspect_s = inspect_s.min(t.elapsed().as_secs_f64());
         out = Some(o);
     }
