@@ -17,6 +17,10 @@ pub fn unclipped(v: u8) -> bool {
 /// each `factor x factor` block; a partial last block is dropped).
 /// Returns the pixels and the new size.
 ///
+/// Hand-written: imageproc has no integer block-mean reduction, and
+/// `image::imageops::resize` filters (triangle, Lanczos, ...) are not block
+/// means, which the motion frames and their flat field are measured on.
+///
 /// # Panics
 /// When `factor == 0` or `src.len() != w * h` (programmer errors).
 pub fn box_downsample(src: &[u8], w: usize, h: usize, factor: usize) -> (Vec<u8>, usize, usize) {
@@ -83,6 +87,11 @@ pub fn centred(src: &[u8]) -> Vec<f32> {
 
 /// Separable box blur of a float image with radius `r` (window `2r + 1`,
 /// shrunk at the borders).
+///
+/// Hand-written (prefix sums, O(1) per pixel for any radius): imageproc's
+/// `box_filter` takes 8-bit images only, and its float filters
+/// (`separable_filter`) pad the border by continuity instead of shrinking the
+/// window, which would change the flat field next to the frame edge.
 pub fn box_blur(src: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
     let pass = |src: &[f32], len: usize, count: usize, stride: usize, step: usize| -> Vec<f32> {
         let mut out = vec![0.0f32; src.len()];

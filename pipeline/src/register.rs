@@ -205,6 +205,10 @@ impl Registration {
         self.resample_with(moving, self.grey)
     }
 
+    // Hand-written rather than imageproc's `warp_into_with`: that maps in f32
+    // coordinates (a 6000 px panorama would lose sub-pixel precision at its
+    // far end) and runs on one thread without imageproc's `rayon` feature;
+    // the bilinear NaN rule is `Panorama::sample`'s.
     fn resample_with(&self, moving: &Panorama, grey: GreyMap) -> Panorama {
         let [w, h] = self.fixed_size;
         let mut data = vec![f32::NAN; w * h];
@@ -309,46 +313,63 @@ fn crop(p: &Panorama, x0: f64, y0: f64, w: usize, h: usize, f: usize) -> (Vec<f3
     (v, covered as f64 / (w * h).max(1) as f64)
 }
 
+/// Border of the edge map left uncovered, pixels: the blur and the central
+/// differences each need one neighbour on every side.
+const EDGE_BORDER_PX: usize = 2;
+
 /// The edge map of a panorama: gradient magnitude (central differences) of the
 /// panorama after a 3x3 box blur, NaN where the 5x5 neighbourhood is not
 /// fully covered. Thermal and visible-light views of a row share edges (canopy
 /// outline, poles, wires, gaps) but not grey levels, which may even be
 /// inverted between the two, so cross-modal registration correlates edges.
+///
+/// The filters are imageproc's separable correlations on `Luma<f32>`: a NaN
+/// (uncovered) pixel turns every sum it enters into NaN, which is the
+/// missing-data rule wanted here; imageproc pads the border by continuity, so
+/// the `EDGE_BORDER_PX` border, where that padding would invent data, is set
+/// to NaN afterwards.
 pub fn edge_map(p: &Panorama) -> Panorama {
+    use imageproc::filter::{horizontal_filter, separable_filter_equal, vertical_filter};
     let (w, h) = (p.width, p.height);
-    let blur = interior_map(w, h, |x, y| {
-        let mut sum = 0.0f32;
-        for yy in y - 1..=y + 1 {
-            for xx in x - 1..=x + 1 {
-                sum += p.data[yy * w + xx];
-            }
+    let uncovered = || Panorama {
+        width: w,
+        height: h,
+        data: vec![f32::NAN; w * h],
+    };
+    let (Ok(wu), Ok(hu)) = (u32::try_from(w), u32::try_from(h)) else {
+        return uncovered();
+    };
+    let Some(img) =
+        image::ImageBuffer::<image::Luma<f32>, Vec<f32>>::from_raw(wu, hu, p.data.clone())
+    else {
+        return uncovered();
+    };
+    if w <= 2 * EDGE_BORDER_PX || h <= 2 * EDGE_BORDER_PX {
+        return uncovered();
+    }
+    let blur = separable_filter_equal(&img, &[1.0f32 / 3.0; 3]);
+    let diff = [-0.5f32, 0.0, 0.5];
+    let gx = horizontal_filter(&blur, &diff);
+    let gy = vertical_filter(&blur, &diff);
+    let mut data: Vec<f32> = gx
+        .as_raw()
+        .iter()
+        .zip(gy.as_raw())
+        .map(|(a, b)| a.hypot(*b))
+        .collect();
+    for (y, row) in data.chunks_exact_mut(w).enumerate() {
+        if y < EDGE_BORDER_PX || y + EDGE_BORDER_PX >= h {
+            row.fill(f32::NAN);
+        } else {
+            row[..EDGE_BORDER_PX].fill(f32::NAN);
+            row[w - EDGE_BORDER_PX..].fill(f32::NAN);
         }
-        sum / 9.0 // NaN when any neighbour is uncovered
-    });
-    let data = interior_map(w, h, |x, y| {
-        let gx = blur[y * w + x + 1] - blur[y * w + x - 1];
-        let gy = blur[(y + 1) * w + x] - blur[(y - 1) * w + x];
-        0.5 * gx.hypot(gy)
-    });
+    }
     Panorama {
         width: w,
         height: h,
         data,
     }
-}
-
-/// A `w x h` image with `f(x, y)` at every pixel that has all 8 neighbours, NaN on the border.
-fn interior_map(w: usize, h: usize, f: impl Fn(usize, usize) -> f32 + Sync) -> Vec<f32> {
-    let mut out = vec![f32::NAN; w * h];
-    out.par_chunks_mut(w.max(1))
-        .enumerate()
-        .filter(|(y, _)| *y > 0 && y + 1 < h)
-        .for_each(|(y, row)| {
-            for (x, o) in row.iter_mut().enumerate().take(w.saturating_sub(1)).skip(1) {
-                *o = f(x, y);
-            }
-        });
-    out
 }
 
 /// Registers panoramas of different modalities (the visible-light panorama
@@ -869,6 +890,61 @@ mod tests {
             "true misalignment median {med}, p95 {p95}"
         );
         Ok(())
+    }
+
+    /// The naive edge map: a 3x3 box mean, then central differences, each
+    /// written out per pixel; NaN on the 2-pixel border and wherever a sum
+    /// meets an uncovered pixel.
+    fn naive_edge_map(p: &Panorama) -> Vec<f32> {
+        let (w, h) = (p.width, p.height);
+        let px = |x: usize, y: usize| p.data[y * w + x];
+        let blur = |x: usize, y: usize| -> f32 {
+            let mut sum = 0.0f32;
+            for yy in y - 1..=y + 1 {
+                for xx in x - 1..=x + 1 {
+                    sum += px(xx, yy);
+                }
+            }
+            sum / 9.0
+        };
+        let mut out = vec![f32::NAN; w * h];
+        for y in 2..h.saturating_sub(2) {
+            for x in 2..w.saturating_sub(2) {
+                let gx = blur(x + 1, y) - blur(x - 1, y);
+                let gy = blur(x, y + 1) - blur(x, y - 1);
+                out[y * w + x] = 0.5 * gx.hypot(gy);
+            }
+        }
+        out
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+        /// imageproc's separable filters give the naive edge map: the same
+        /// NaN (uncovered) pixels and the same values to float rounding.
+        #[test]
+        fn edge_map_matches_the_naive_filter(
+            w in 5usize..40,
+            h in 5usize..30,
+            seed in 0u64..1000,
+            holes in proptest::collection::vec((0usize..40, 0usize..30), 0..6),
+        ) {
+            let mut p = render(w, h, |x, y| (x + seed as f64 * 7.1, y), 1.0, 0.0);
+            for (hx, hy) in holes {
+                if hx < w && hy < h {
+                    p.data[hy * w + hx] = f32::NAN;
+                }
+            }
+            let got = edge_map(&p);
+            let want = naive_edge_map(&p);
+            for (i, (g, n)) in got.data.iter().zip(&want).enumerate() {
+                proptest::prop_assert_eq!(g.is_nan(), n.is_nan(), "pixel {}", i);
+                if n.is_finite() {
+                    proptest::prop_assert!((g - n).abs() <= 1e-3 + 1e-5 * n.abs(), "pixel {}: {} vs {}", i, g, n);
+                }
+            }
+        }
     }
 
     #[test]

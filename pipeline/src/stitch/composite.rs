@@ -138,6 +138,10 @@ const STRIP_PX: usize = 128;
 const MIN_FEATHER_WEIGHT: f64 = 1e-3;
 
 /// Bilinear sample of an 8-bit image; `None` outside or when the nearest pixel is clipped.
+///
+/// Hand-written, as is the compositing: imageproc's `interpolate_bilinear`
+/// and `warp` know no clipped-pixel mask, no feather weights and take f32
+/// coordinates.
 #[inline]
 pub fn sample_u8(data: &[u8], w: usize, h: usize, x: f64, y: f64) -> Option<f64> {
     if !(x >= 0.0 && y >= 0.0 && x <= (w - 1) as f64 && y <= (h - 1) as f64) {
