@@ -14,6 +14,9 @@
 //!   emitter (between the top of the canopy and the ground) is the gusher
 //!   evidence, kept only by the emitter with the strongest peak among its
 //!   neighbours and compared with a threshold that adapts to the row's noise.
+//!   Pixels within the two smoothing radii of a pixel some run did not film
+//!   are not searched: the smoothing would carry one run's effect past the
+//!   edge of what it filmed.
 
 use ndarray::{Array2, Zip};
 use orchard_common::stats::{Quantile::NearestRank, median};
