@@ -261,3 +261,63 @@ fn simulate_writes_plots_and_config_round_trips() {
     ]));
     assert_eq!(a["rms_pointing_error_deg"], b["rms_pointing_error_deg"]);
 }
+
+/// Issue 18.3: a rendered row with the canopy rising and waving (15 % grade,
+/// 0.5 ft terrain wave) under a hard-mounted camera pitching with the drone
+/// (2.5 deg), measured from its frames and replayed through the gimbal
+/// simulation, scored against the render's ground truth of the band.
+#[cfg(feature = "vision")]
+#[test]
+fn tracking_from_a_rendered_video_keeps_the_true_canopy_centred() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("row");
+    let row = out.to_str().expect("utf-8");
+    util::run_ok(&["gimbal", "render-row", "--out", row]);
+    let video = out.join("A-inspection.mp4");
+    let truth = out.join("A-canopy.csv");
+    let (video, truth) = (
+        video.to_str().expect("utf-8"),
+        truth.to_str().expect("utf-8"),
+    );
+    // The measurement file, in the format gimbal reads.
+    let m = out.join("m.json");
+    let m = m.to_str().expect("utf-8");
+    util::run_ok(&["gimbal", "measure", video, "--out", m, "--attitude", truth]);
+    let log = json(&std::fs::read_to_string(m).expect("m.json"));
+    assert_eq!(log["image_height_px"].as_f64(), Some(256.0));
+    // 45 deg across 336 px: 2 atan(128 / 405.6) = 35.03 deg.
+    assert!((num(&log, "vfov_deg") - 35.03).abs() < 0.01);
+    let v = json(&util::run_ok(&[
+        "gimbal",
+        "track",
+        "--measurements",
+        m,
+        "--truth",
+        truth,
+        "--json",
+    ]));
+    let t = |run: &str| num(&v[run], "rms_true_offset_px");
+    let recorded = num(&v["recorded_true"], "rms_px");
+    let best = t("servo").min(t("adaptive"));
+    // Without tracking the band wanders: the video as filmed (pitch and
+    // terrain) and the stabilised gimbal holding its first pointing (terrain).
+    assert!(recorded > 15.0 && t("hold") > 15.0, "{v}");
+    // Tracking removes at least two thirds of the true RMS offset either way.
+    assert!(best < recorded / 3.0 && best < t("hold") / 3.0, "{v}");
+    // The measure itself: no frame lost, its error well inside the band's swing.
+    assert_eq!(v["frames_found"], v["frames"]);
+    assert!(num(&v["measure_error"], "rms_px") < 12.0, "{v}");
+    // --video measures on the fly: the same report.
+    let w = json(&util::run_ok(&[
+        "gimbal",
+        "track",
+        "--video",
+        video,
+        "--attitude",
+        truth,
+        "--truth",
+        truth,
+        "--json",
+    ]));
+    assert!((num(&w["servo"], "rms_true_offset_px") - t("servo")).abs() < 0.05);
+}

@@ -314,7 +314,11 @@ fn without_json_sip_and_segway_print_tables() {
 // table (controls/REPRODUCTION.md) are reachable from the CLI.
 #[test]
 fn sip_friction_flags_reach_the_model() {
-    let inner = |v: &Value| v["segments"][0]["x_abs_avg_mm"].as_f64().unwrap_or(f64::NAN);
+    let inner = |v: &Value| {
+        v["segments"][0]["x_abs_avg_mm"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
+    };
     let base = json(&["sip", "simulate", "--json"]);
     // The flags' defaults are the library's: the same run to the last digit.
     let same = json(&[

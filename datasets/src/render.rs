@@ -11,6 +11,7 @@
 
 use std::path::Path;
 
+use orchard_common::Progress;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -71,6 +72,29 @@ pub struct RenderConfig {
     pub rows: usize,
     /// Kind of automatic gain control. Default: linear.
     pub agc_kind: AgcKind,
+    /// Terrain grade along the row, percent (feet of rise per 100 ft of row):
+    /// the ground and everything on it (trees, poles, lines) rise with the row
+    /// position while the drone holds its altitude above the row start, so the
+    /// canopy moves in the image. Hillside orchards have 5-15 %. Default: 0
+    /// (level ground).
+    pub ground_slope_pct: f64,
+    /// Amplitude of a rolling-terrain wave added to the grade, feet
+    /// (`A sin(2 pi x / L)` at row position `x`). Default: 0.
+    pub ground_wave_ft: f64,
+    /// Wavelength `L` of the terrain wave, feet. Default: 30.
+    pub ground_wave_length_ft: f64,
+    /// Drone pitch disturbance that reaches the camera (a hard-mounted camera,
+    /// or a gimbal with its pitch axis locked to the frame), deg: the camera's
+    /// pitch gets `A [sin(2 pi t / P + a) + 0.5 sin(2 pi t / (0.37 P) + b)]`
+    /// with seeded phases (gust and manoeuvre pitching of a multirotor).
+    /// Default: 0 (the gimbal residuals of `jitter` only).
+    pub pitch_disturbance_deg: f64,
+    /// The main period `P` of the pitch disturbance, s. Default: 4.
+    pub pitch_disturbance_period_s: f64,
+    /// Also write `R-canopy.csv` per row: where the canopy band truly is in
+    /// each frame of the inspection video ([`canopy_truth`]). Needs the
+    /// `orchard` family. Default: no.
+    pub canopy_truth: bool,
 }
 
 /// The camera's kind of automatic gain control.
@@ -105,7 +129,39 @@ impl Default for RenderConfig {
             family: crate::family::DEFAULT_FAMILY.to_string(),
             rows: 1,
             agc_kind: AgcKind::Linear,
+            ground_slope_pct: 0.0,
+            ground_wave_ft: 0.0,
+            ground_wave_length_ft: DEFAULT_GROUND_WAVE_LENGTH_FT,
+            pitch_disturbance_deg: 0.0,
+            pitch_disturbance_period_s: DEFAULT_PITCH_DISTURBANCE_PERIOD_S,
+            canopy_truth: false,
         }
+    }
+}
+
+/// Default wavelength of the terrain wave, feet.
+pub const DEFAULT_GROUND_WAVE_LENGTH_FT: f64 = 30.0;
+/// Default main period of the drone pitch disturbance, s.
+pub const DEFAULT_PITCH_DISTURBANCE_PERIOD_S: f64 = 4.0;
+
+impl RenderConfig {
+    /// Height of the ground at row position `row_ft` above the ground at the
+    /// row start (0), feet: the grade plus the terrain wave.
+    pub fn ground_offset_ft(&self, row_ft: f64) -> f64 {
+        let mut h = 0.0;
+        if self.ground_slope_pct != 0.0 {
+            h += 0.01 * self.ground_slope_pct * row_ft;
+        }
+        if self.ground_wave_ft != 0.0 {
+            h += self.ground_wave_ft
+                * (std::f64::consts::TAU * row_ft / self.ground_wave_length_ft).sin();
+        }
+        h
+    }
+
+    /// Whether the terrain is not level (the scene is then shifted per row position).
+    fn has_terrain(&self) -> bool {
+        self.ground_slope_pct != 0.0 || self.ground_wave_ft != 0.0
     }
 }
 
@@ -208,6 +264,19 @@ pub fn camera_track(scene: &Scene, run: Run, config: &RenderConfig) -> Vec<Frame
         })
         .collect();
     let h0 = NOMINAL_HEIGHT_FT + rng.random_range(-0.25..0.25);
+    // Drawn after every other number, and only when asked for, so the tracks
+    // without a pitch disturbance never change.
+    let pitch_dist: Option<[(f64, f64, f64); 2]> =
+        (config.pitch_disturbance_deg != 0.0).then(|| {
+            let (a, p) = (
+                config.pitch_disturbance_deg,
+                config.pitch_disturbance_period_s,
+            );
+            [
+                (a, two_pi / p, rng.random_range(0.0..two_pi)),
+                (0.5 * a, two_pi / (0.37 * p), rng.random_range(0.0..two_pi)),
+            ]
+        });
     let eval = |w: &[(f64, f64, f64)], t: f64| -> f64 {
         w.iter().map(|(a, om, ph)| a * (om * t + ph).sin()).sum()
     };
@@ -223,7 +292,10 @@ pub fn camera_track(scene: &Scene, run: Run, config: &RenderConfig) -> Vec<Frame
         let angles: Vec<f64> = (0..3)
             .map(|a| eval(&drift[a], t) + eval(&vib[a], t))
             .collect();
-        let (roll, pitch, yaw) = (angles[0], angles[1], angles[2]);
+        let (roll, mut pitch, yaw) = (angles[0], angles[1], angles[2]);
+        if let Some(w) = &pitch_dist {
+            pitch += eval(w, t);
+        }
         let r = camera::rotation(roll, pitch, yaw);
         let axis_offset = standoff * r[0][2] / r[2][2];
         let cx = *cx0.get_or_insert(start - axis_offset) + dir * travelled;
@@ -242,6 +314,119 @@ pub fn camera_track(scene: &Scene, run: Run, config: &RenderConfig) -> Vec<Frame
         travelled += config.speed_ft_s * (1.0 + eval(&speed_w, t)) * dt;
     }
     frames
+}
+
+/// Where the canopy band truly is in one frame (see [`canopy_truth`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CanopyBandTruth {
+    /// Frame time, s.
+    pub t_s: f64,
+    /// Image row of the band's centre, px from the image's top edge (pixel
+    /// row `j` spans `j..j + 1`, its centre at `j + 0.5`: the convention of the
+    /// per-frame measurement files, half a pixel below [`crate::camera`]'s).
+    pub row_px: f64,
+    /// Image row of the band's top (the foliage envelope's top), px.
+    pub top_row_px: f64,
+    /// Image row of the band's bottom, px.
+    pub bottom_row_px: f64,
+    /// Height of the band's centre above the ground at the row start, feet
+    /// (terrain included).
+    pub centre_ft: f64,
+    /// The camera's downward tilt from level, deg (the frame's `-pitch_deg`).
+    pub camera_tilt_down_deg: f64,
+    /// Camera height above the ground at the row start, feet.
+    pub camera_height_ft: f64,
+}
+
+/// Samples across the image's middle half that [`canopy_truth`] averages.
+const BAND_TRUTH_SAMPLES: usize = 41;
+
+/// The ground truth of where the canopy band is in each frame of `track`:
+/// the foliage envelope of the scene ([`Scene::canopy_envelope_ft`], shifted
+/// by the terrain of `config`) at the row positions seen by the middle half of
+/// the image's columns, each projected through the frame's homography, and
+/// averaged (the band's centre, top and bottom rows). The middle half is what
+/// an image measure of the band looks at too (a tree's round top moves the
+/// envelope by about a foot between trees, 3 ft apart).
+///
+/// # Errors
+/// [`Error::InvalidOption`] for a scene family without an envelope (only the
+/// `orchard` family has one).
+pub fn canopy_truth(
+    scene: &Scene,
+    track: &[FrameTruth],
+    config: &RenderConfig,
+) -> Result<Vec<CanopyBandTruth>, Error> {
+    let cam = config.camera;
+    let standoff = config.standoff_ft;
+    let (u0, v0) = cam.principal_point();
+    let quarter = 0.25 * f64::from(cam.width);
+    let mut out = Vec::with_capacity(track.len());
+    for f in track {
+        let hinv = cam.pixel_to_canopy(f, standoff);
+        let (mut sc, mut st, mut sb, mut sy, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for i in 0..BAND_TRUTH_SAMPLES {
+            let u = u0 - quarter + 2.0 * quarter * i as f64 / (BAND_TRUTH_SAMPLES - 1) as f64;
+            // The row position under column u at the image's centre row.
+            let x = hinv
+                .as_ref()
+                .and_then(|h| camera::apply(h, u, v0))
+                .map_or(f.row_ft, |p| p.0);
+            let (bottom, top) =
+                scene
+                    .canopy_envelope_ft(x)
+                    .ok_or_else(|| Error::InvalidOption {
+                        message: "the canopy truth needs the orchard family's foliage envelope"
+                            .into(),
+                    })?;
+            let g = config.ground_offset_ft(x);
+            let (b, t) = (bottom + g, top + g);
+            let c = 0.5 * (b + t);
+            let row = |y: f64| cam.project(f, standoff, x, y).map(|p| p.1);
+            if let (Some(vc), Some(vt), Some(vb)) = (row(c), row(t), row(b)) {
+                sc += vc;
+                st += vt;
+                sb += vb;
+                sy += c;
+                n += 1.0;
+            }
+        }
+        let n = f64::max(n, 1.0);
+        out.push(CanopyBandTruth {
+            t_s: f.t,
+            row_px: sc / n + 0.5,
+            top_row_px: st / n + 0.5,
+            bottom_row_px: sb / n + 0.5,
+            centre_ft: sy / n,
+            camera_tilt_down_deg: -f.pitch_deg,
+            camera_height_ft: f.height_ft,
+        });
+    }
+    Ok(out)
+}
+
+/// The CSV form of [`canopy_truth`] (`R-canopy.csv`): `t_s,canopy_row_px,
+/// camera_tilt_down_deg,top_row_px,bottom_row_px,centre_ft,camera_height_ft`.
+/// Its first three columns are the per-frame measurement format that
+/// `orchard_gimbal::track::frames` reads, so the file is also a perfect
+/// measurement of the band.
+pub fn canopy_truth_csv(rows: &[CanopyBandTruth]) -> String {
+    let mut s = String::from(
+        "t_s,canopy_row_px,camera_tilt_down_deg,top_row_px,bottom_row_px,centre_ft,camera_height_ft\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{:.6},{:.4},{:.5},{:.4},{:.4},{:.5},{:.5}\n",
+            r.t_s,
+            r.row_px,
+            r.camera_tilt_down_deg,
+            r.top_row_px,
+            r.bottom_row_px,
+            r.centre_ft,
+            r.camera_height_ft
+        ));
+    }
+    s
 }
 
 /// A raster of one run's scene on the canopy plane.
@@ -609,7 +794,7 @@ fn row_id(k: usize) -> String {
 /// (what the family drew for each row: spray effect, wind, plume sizes,
 /// faults per nozzle). The same seed and options give the same files.
 ///
-/// `progress(done, total)` is called as frames are written.
+/// `progress.update(done, total)` is called as frames are written.
 ///
 /// # Errors
 /// [`Error::InvalidOption`] for a bad length, standoff, speed, row count or
@@ -619,7 +804,7 @@ pub fn render_flight(
     seed: u64,
     out_dir: &Path,
     config: &RenderConfig,
-    progress: &(dyn Fn(u64, u64) + Sync),
+    progress: &dyn Progress,
 ) -> Result<RenderSummary, Error> {
     let length_ft = config.length_ft.unwrap_or(scenario.default_length_ft);
     // Before any scene is built (`Scene::new` lists every emitter position
@@ -655,7 +840,47 @@ pub fn render_flight(
             ),
         });
     }
+    for (name, v, positive) in [
+        ("ground_slope_pct", config.ground_slope_pct, false),
+        ("ground_wave_ft", config.ground_wave_ft, false),
+        ("ground_wave_length_ft", config.ground_wave_length_ft, true),
+        ("pitch_disturbance_deg", config.pitch_disturbance_deg, false),
+        (
+            "pitch_disturbance_period_s",
+            config.pitch_disturbance_period_s,
+            true,
+        ),
+    ] {
+        if !v.is_finite() || (positive && v <= 0.0) {
+            return Err(Error::InvalidOption {
+                message: format!(
+                    "{name} must be a finite number{}, got {v}",
+                    if positive { " above 0" } else { "" }
+                ),
+            });
+        }
+    }
+    if config.ground_slope_pct.abs() > 30.0 || config.ground_wave_ft.abs() > 5.0 {
+        return Err(Error::InvalidOption {
+            message: "terrain: the grade must be within +-30 % and the wave within +-5 ft".into(),
+        });
+    }
+    if config.pitch_disturbance_deg.abs() > 10.0 {
+        return Err(Error::InvalidOption {
+            message: format!(
+                "pitch_disturbance_deg {} must be within +-10 deg (the band leaves the image beyond)",
+                config.pitch_disturbance_deg
+            ),
+        });
+    }
     let family = crate::family::check_name(&config.family)?;
+    if config.canopy_truth && family != crate::family::DEFAULT_FAMILY {
+        return Err(Error::InvalidOption {
+            message: format!(
+                "the canopy truth (R-canopy.csv) needs the orchard family, not {family}"
+            ),
+        });
+    }
     let scenes: Vec<Scene> = (0..config.rows)
         .map(|k| Scene::with_family(scenario, row_seed(seed, k), length_ft, family))
         .collect::<Result<_, _>>()?;
@@ -705,7 +930,7 @@ pub fn render_flight(
     let texel = cam.ft_per_px(standoff) / TEXTURE_OVERSAMPLE;
     let mut done = 0u64;
     let mut files = Vec::new();
-    progress(0, total);
+    progress.update(0, total);
 
     for (k, scene) in scenes.iter().enumerate() {
         let row = row_id(k);
@@ -714,7 +939,13 @@ pub fn render_flight(
         for (run, track) in &tracks[k] {
             let name = file_name(row_id, run.as_str());
             let bounds = Texture::bounds(&cam, standoff, &[track]);
-            let tex = Texture::build(bounds, texel, |x, y| scene.temperature_f(*run, x, y) as f32);
+            let tex = if config.has_terrain() {
+                Texture::build(bounds, texel, |x, y| {
+                    scene.temperature_f(*run, x, y - config.ground_offset_ft(x)) as f32
+                })
+            } else {
+                Texture::build(bounds, texel, |x, y| scene.temperature_f(*run, x, y) as f32)
+            };
             let mut agc_rng =
                 ChaCha8Rng::seed_from_u64(noise::mix64(rseed ^ 0xA6C ^ (*run as u64) << 32));
             let (mut agc, pct) =
@@ -750,7 +981,7 @@ pub fn render_flight(
                             break;
                         }
                         done += 1;
-                        progress(done, total);
+                        progress.update(done, total);
                     }
                     (handle.and_then(|h| h.join().ok()), written)
                 });
@@ -770,6 +1001,11 @@ pub fn render_flight(
             let planes: Vec<Texture> = (0..3)
                 .map(|ch| {
                     Texture::build(bounds, texel, |x, y| {
+                        let y = if config.has_terrain() {
+                            y - config.ground_offset_ft(x)
+                        } else {
+                            y
+                        };
                         f32::from(colour(scene, Run::Inspection, x, y)[ch])
                     })
                 })
@@ -800,10 +1036,19 @@ pub fn render_flight(
                 for px in &rendered {
                     writer.push(px)?;
                     done += 1;
-                    progress(done, total);
+                    progress.update(done, total);
                 }
             }
             writer.finish()?;
+            files.push(name);
+        }
+
+        if config.canopy_truth
+            && let Some((_, track)) = tracks[k].iter().find(|(r, _)| *r == Run::Inspection)
+        {
+            let name = format!("{row_id}-canopy.csv");
+            let rows = canopy_truth(scene, track, config)?;
+            std::fs::write(out_dir.join(&name), canopy_truth_csv(&rows))?;
             files.push(name);
         }
     }

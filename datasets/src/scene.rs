@@ -426,6 +426,23 @@ impl Scene {
         (a, b)
     }
 
+    /// The foliage envelope `(bottom, top)` at row position `row_ft`, feet above
+    /// the ground: where the original (`orchard`) model grows leaves (gaps in the
+    /// foliage lie inside it). `None` for a scene family other than `orchard`,
+    /// whose foliage is its own model's.
+    ///
+    /// ```
+    /// use orchard_datasets::scenario::Scenario;
+    /// use orchard_datasets::scene::Scene;
+    /// let scene = Scene::new(&Scenario::by_name("hadar-hot")?, 3, 24.0)?;
+    /// let (bottom, top) = scene.canopy_envelope_ft(12.0).ok_or("orchard family")?;
+    /// assert!(bottom < 3.0 && top > 9.0);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn canopy_envelope_ft(&self, row_ft: f64) -> Option<(f64, f64)> {
+        self.family.is_none().then(|| self.envelope(row_ft))
+    }
+
     /// Canopy envelope at `x`: (bottom, top), feet.
     fn envelope(&self, x: f64) -> (f64, f64) {
         let (a, b) = self.tree_near(x);

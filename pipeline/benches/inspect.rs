@@ -42,7 +42,7 @@ fn builtin_flight() -> BoxResult<PathBuf> {
             length_ft: Some(LENGTH_FT),
             ..Default::default()
         };
-        orchard_datasets::render_flight(&scenario, SEED, &dir, &cfg, &|_, _| {})?;
+        orchard_datasets::render_flight(&scenario, SEED, &dir, &cfg, &|_: u64, _: u64| {})?;
     }
     Ok(manifest)
 }

@@ -12,6 +12,8 @@ pub mod preprocess;
 pub mod register;
 pub mod stitch;
 pub mod video;
+// ---- per-frame canopy band for tree tracking (orchard gimbal track) ----
+pub mod canopy_track;
 
 // ---- classification, reports, inspect ----
 pub mod classify;

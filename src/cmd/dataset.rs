@@ -172,12 +172,19 @@ fn render(a: RenderArgs) -> anyhow::Result<ExitCode> {
             AgcKindArg::Linear => AgcKind::Linear,
             AgcKindArg::Plateau => AgcKind::Plateau,
         },
+        ..RenderConfig::default()
     };
     let bar = util::progress_bar(0, scenario.name);
-    let summary = render_flight(&scenario, a.seed, &a.out, &config, &|done, total| {
-        bar.set_length(total);
-        bar.set_position(done);
-    })
+    let summary = render_flight(
+        &scenario,
+        a.seed,
+        &a.out,
+        &config,
+        &|done: u64, total: u64| {
+            bar.set_length(total);
+            bar.set_position(done);
+        },
+    )
     .with_context(|| format!("rendering {} into {}", scenario.name, a.out.display()))?;
     bar.finish_and_clear();
     let rows = &summary.truth.rows;

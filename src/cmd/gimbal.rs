@@ -8,8 +8,8 @@ use clap::{Subcommand, ValueEnum};
 use orchard_gimbal::config::{AXIS_NAMES, GimbalConfig};
 use orchard_gimbal::metrics::{self, EvalOptions, Report, STEP_DEG};
 use orchard_gimbal::plot;
-use orchard_gimbal::track::frames::FrameLog;
-use orchard_gimbal::track::{TrackConfig, track, track_frames};
+use orchard_gimbal::track::frames::{CanopyMeasurements, FrameLog};
+use orchard_gimbal::track::{TrackConfig, track, track_frames_scored};
 use orchard_gimbal::tune::{self, Method, RelayRule};
 
 use super::util::{print_json, progress_bar, write_atomic};
@@ -37,6 +37,78 @@ enum GimbalCommand {
     Track(TrackArgs),
     /// Print the built-in default config (the study's camera and drone) as TOML.
     Config,
+    /// Render a row video for tracking from frames: terrain that moves the canopy
+    /// in the image and a drone pitch disturbance on a hard-mounted camera, with
+    /// the canopy's true row in every frame (DIR/A-canopy.csv).
+    #[cfg(feature = "vision")]
+    RenderRow(RenderRowArgs),
+    /// Measure the canopy band's row (and a confidence) in every frame of a row
+    /// video: the per-frame file `track --measurements` reads.
+    #[cfg(feature = "vision")]
+    Measure(MeasureArgs),
+}
+
+#[cfg(feature = "vision")]
+#[derive(clap::Args)]
+struct RenderRowArgs {
+    /// Output folder (flight.toml, A-baseline.mp4, A-inspection.mp4, truth.json, A-canopy.csv).
+    #[arg(long)]
+    out: PathBuf,
+    /// Scenario (see `orchard dataset list`).
+    #[arg(long, default_value = "hadar-hot")]
+    scenario: String,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Row section length, ft.
+    #[arg(long, default_value_t = 10.0)]
+    length_ft: f64,
+    /// Camera-to-canopy distance, ft.
+    #[arg(long, default_value_t = 30.0)]
+    standoff_ft: f64,
+    /// Terrain grade along the row, % (ft of rise per 100 ft).
+    #[arg(long, default_value_t = 15.0)]
+    ground_slope_pct: f64,
+    /// Terrain wave amplitude, ft.
+    #[arg(long, default_value_t = 0.5)]
+    ground_wave_ft: f64,
+    /// Terrain wavelength, ft.
+    #[arg(long, default_value_t = 10.0)]
+    ground_wave_length_ft: f64,
+    /// Drone pitch disturbance on the camera, deg (main component's amplitude).
+    #[arg(long, default_value_t = 2.5)]
+    pitch_deg: f64,
+    /// Main period of the pitch disturbance, s.
+    #[arg(long, default_value_t = 3.0)]
+    pitch_period_s: f64,
+}
+
+#[cfg(feature = "vision")]
+#[derive(clap::Args)]
+struct MeasureArgs {
+    /// The row video (any container/codec FFmpeg reads).
+    video: PathBuf,
+    /// Output file: JSON when it ends in .json, CSV otherwise.
+    #[arg(long)]
+    out: PathBuf,
+    /// Horizontal field of view of the camera, deg (FLIR Vue Pro R: 45).
+    #[arg(long, default_value_t = 45.0)]
+    hfov_deg: f64,
+    /// The recording camera's attitude log: CSV with `t_s` and
+    /// `camera_tilt_down_deg` columns (the renderer's A-canopy.csv has them).
+    /// Without it the camera is taken as level.
+    #[arg(long, value_name = "CSV")]
+    attitude: Option<PathBuf>,
+    /// Palette of the video.
+    #[arg(long, value_enum, default_value_t = PaletteArg::WhiteHot)]
+    palette: PaletteArg,
+}
+
+#[cfg(feature = "vision")]
+#[derive(Clone, Copy, ValueEnum)]
+enum PaletteArg {
+    WhiteHot,
+    BlackHot,
 }
 
 #[derive(clap::Args)]
@@ -150,8 +222,26 @@ struct TrackArgs {
     /// Per-frame canopy measurements of a row video (CSV `t_s,canopy_row_px[,camera_tilt_down_deg]`
     /// or JSON, format in `orchard_gimbal::track::frames`): replayed through the gimbal
     /// simulation with no tracking, the servo and the adaptive loop.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", visible_alias = "measurements")]
     frames: Option<PathBuf>,
+    /// A row video: its canopy band is measured in every frame (as `orchard gimbal
+    /// measure` does) and replayed like --frames.
+    #[cfg(feature = "vision")]
+    #[arg(long, value_name = "VIDEO", conflicts_with = "frames")]
+    video: Option<PathBuf>,
+    /// With --video: horizontal field of view, deg.
+    #[cfg(feature = "vision")]
+    #[arg(long, default_value_t = 45.0)]
+    hfov_deg: f64,
+    /// With --video: the recording camera's attitude log (CSV `t_s,camera_tilt_down_deg`,
+    /// e.g. the renderer's A-canopy.csv).
+    #[cfg(feature = "vision")]
+    #[arg(long, value_name = "CSV")]
+    attitude: Option<PathBuf>,
+    /// With --frames or --video: the band's true row in each frame (the renderer's
+    /// A-canopy.csv) to score the runs against (true offsets, measure error).
+    #[arg(long, value_name = "FILE")]
+    truth: Option<PathBuf>,
     /// Image height of a CSV --frames file, px.
     #[arg(long, default_value_t = 512.0)]
     image_height_px: f64,
@@ -174,6 +264,10 @@ pub fn run(args: GimbalArgs) -> anyhow::Result<ExitCode> {
             print!("{}", orchard_gimbal::config::DEFAULT_TOML);
             Ok(ExitCode::SUCCESS)
         }
+        #[cfg(feature = "vision")]
+        GimbalCommand::RenderRow(a) => render_row(a),
+        #[cfg(feature = "vision")]
+        GimbalCommand::Measure(a) => measure(a),
     }
 }
 
@@ -297,9 +391,12 @@ fn run_tune(a: TuneArgs) -> anyhow::Result<ExitCode> {
     };
     let pb = progress_bar((methods.len() * 3) as u64, "tuning");
     let mut results = Vec::new();
-    for m in &methods {
+    for (k, m) in methods.iter().enumerate() {
         pb.set_message(m.name().to_string());
-        let r = tune::tune(&cfg, *m, &mut |_| pb.inc(1))?;
+        let base = (k * AXIS_NAMES.len()) as u64;
+        let r = tune::tune(&cfg, *m, &|done: u64, _total: u64| {
+            pb.set_position(base + done)
+        })?;
         let rep = metrics::evaluate_with(
             &r.config,
             EvalOptions {
@@ -413,7 +510,19 @@ fn run_track(a: TrackArgs) -> anyhow::Result<ExitCode> {
         ..TrackConfig::default()
     };
     if let Some(path) = &a.frames {
-        return run_track_frames(&cfg, &tc, path, &a);
+        let log = FrameLog::read(path, a.image_height_px, a.vfov_deg)
+            .with_context(|| path.display().to_string())?;
+        return run_track_frames(&cfg, &tc, &log, &a);
+    }
+    #[cfg(feature = "vision")]
+    if let Some(video) = &a.video {
+        let log = measure_video(
+            video,
+            a.hfov_deg,
+            a.attitude.as_deref(),
+            PaletteArg::WhiteHot,
+        )?;
+        return run_track_frames(&cfg, &tc, &log, &a);
     }
     let r = track(&cfg, &tc)?;
     if let Some(dir) = &a.plot {
@@ -447,14 +556,33 @@ fn run_track(a: TrackArgs) -> anyhow::Result<ExitCode> {
 fn run_track_frames(
     cfg: &GimbalConfig,
     tc: &TrackConfig,
-    path: &Path,
+    log: &FrameLog,
     a: &TrackArgs,
 ) -> anyhow::Result<ExitCode> {
-    let log = FrameLog::read(path, a.image_height_px, a.vfov_deg)
-        .with_context(|| path.display().to_string())?;
-    let r = track_frames(cfg, tc, &log)?;
+    let truth = match &a.truth {
+        Some(p) => Some(
+            FrameLog::read(p, log.image_height_px, log.vfov_deg)
+                .with_context(|| p.display().to_string())?,
+        ),
+        None => None,
+    };
+    let r = track_frames_scored(
+        cfg,
+        tc,
+        log,
+        truth.as_ref().map(|t| t as &dyn CanopyMeasurements),
+    )?;
     if let Some(out) = &a.series {
-        let mut text = String::from("t_s,hold_px,servo_px,adaptive_px\n");
+        let mut text = String::from(
+            "t_s,hold_px,servo_px,adaptive_px,hold_true_px,servo_true_px,adaptive_true_px\n",
+        );
+        let cell = |v: f64| {
+            if v.is_finite() {
+                format!("{v:.3}")
+            } else {
+                String::new()
+            }
+        };
         for ((h, s), ad) in r
             .hold
             .series
@@ -463,11 +591,21 @@ fn run_track_frames(
             .zip(&r.adaptive.series)
         {
             text.push_str(&format!(
-                "{:.3},{:.3},{:.3},{:.3}\n",
-                h[0], h[3], s[3], ad[3]
+                "{:.3},{:.3},{:.3},{:.3},{},{},{}\n",
+                h[0],
+                h[3],
+                s[3],
+                ad[3],
+                cell(h[5]),
+                cell(s[5]),
+                cell(ad[5])
             ));
         }
         write_atomic(out, text.as_bytes())?;
+    }
+    if let Some(dir) = &a.plot {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        plot::track_frames(&r, &dir.join(format!("track_frames.{}", a.format.ext())))?;
     }
     if a.json {
         print_json(&r)?;
@@ -476,17 +614,41 @@ fn run_track_frames(
             "{} frames ({} with the canopy band), {:.1} s",
             r.frames, r.frames_found, r.duration_s
         );
-        for run in [&r.hold, &r.servo, &r.adaptive] {
+        if let Some(rec) = &r.recorded {
             println!(
-                "{:<9} canopy band offset from the image centre: RMS {:6.2} px, peak {:6.2} px",
+                "{:<9} canopy band offset from the image centre: RMS {:6.2} px, peak {:6.2} px (the video as filmed, fixed camera){}",
+                "recorded",
+                rec.rms_px,
+                rec.peak_px,
+                r.recorded_true
+                    .map(|t| format!("; true: RMS {:6.2} px, peak {:6.2} px", t.rms_px, t.peak_px))
+                    .unwrap_or_default()
+            );
+        }
+        for run in [&r.hold, &r.servo, &r.adaptive] {
+            let truth = match (run.rms_true_offset_px, run.peak_true_offset_px) {
+                (Some(rms), Some(peak)) => format!("; true: RMS {rms:6.2} px, peak {peak:6.2} px"),
+                _ => String::new(),
+            };
+            println!(
+                "{:<9} canopy band offset from the image centre: RMS {:6.2} px, peak {:6.2} px{truth}",
                 format!("{:?}", run.strategy).to_lowercase(),
                 run.rms_offset_px,
                 run.peak_offset_px
             );
         }
+        if let Some(e) = &r.measure_error {
+            println!(
+                "measure error (measured - true row): RMS {:.2} px, peak {:.2} px over {} frames",
+                e.rms_px, e.peak_px, e.n
+            );
+        }
         println!(
-            "improvement of the RMS offset over no tracking: {:.0} %",
-            r.improvement_pct
+            "improvement of the RMS offset over no tracking: {:.0} %{}",
+            r.improvement_pct,
+            r.improvement_true_pct
+                .map(|p| format!(" (true: {p:.0} %)"))
+                .unwrap_or_default()
         );
     }
     let diverged = [&r.hold, &r.servo, &r.adaptive]
@@ -496,5 +658,124 @@ fn run_track_frames(
         eprintln!("error: unstable: {d}");
         return Ok(ExitCode::from(EXIT_UNSTABLE));
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(feature = "vision")]
+fn render_row(a: RenderRowArgs) -> anyhow::Result<ExitCode> {
+    use orchard_datasets::{RenderConfig, Scenario, render_flight};
+    let scenario = Scenario::by_name(&a.scenario)?;
+    let config = RenderConfig {
+        length_ft: Some(a.length_ft),
+        standoff_ft: a.standoff_ft,
+        clear: false,
+        ground_slope_pct: a.ground_slope_pct,
+        ground_wave_ft: a.ground_wave_ft,
+        ground_wave_length_ft: a.ground_wave_length_ft,
+        pitch_disturbance_deg: a.pitch_deg,
+        pitch_disturbance_period_s: a.pitch_period_s,
+        canopy_truth: true,
+        ..RenderConfig::default()
+    };
+    let bar = progress_bar(0, "render");
+    let summary = render_flight(
+        &scenario,
+        a.seed,
+        &a.out,
+        &config,
+        &|done: u64, total: u64| {
+            bar.set_length(total);
+            bar.set_position(done);
+        },
+    )
+    .with_context(|| format!("rendering into {}", a.out.display()))?;
+    bar.finish_and_clear();
+    let frames = summary.truth.rows[0].runs.inspection.frames.len();
+    println!(
+        "{}: {frames} inspection frames; wrote {} ({})",
+        scenario.name,
+        a.out.display(),
+        summary.files.join(", ")
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Reads `t_s` and `camera_tilt_down_deg` from a CSV attitude log.
+#[cfg(feature = "vision")]
+fn read_attitude(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
+    let mut r = csv::Reader::from_path(path).with_context(|| path.display().to_string())?;
+    let head = r.headers()?.clone();
+    let col = |name: &str| {
+        head.iter()
+            .position(|h| h.trim() == name)
+            .with_context(|| format!("{}: no `{name}` column", path.display()))
+    };
+    let (it, ia) = (col("t_s")?, col("camera_tilt_down_deg")?);
+    let mut out = Vec::new();
+    for (n, rec) in r.records().enumerate() {
+        let rec = rec.with_context(|| format!("{}: line {}", path.display(), n + 2))?;
+        let num = |i: usize| -> anyhow::Result<f64> {
+            rec.get(i)
+                .unwrap_or("")
+                .trim()
+                .parse::<f64>()
+                .with_context(|| format!("{}: line {}: not a number", path.display(), n + 2))
+        };
+        out.push((num(it)?, num(ia)?));
+    }
+    Ok(out)
+}
+
+#[cfg(feature = "vision")]
+fn measure_video(
+    video: &Path,
+    hfov_deg: f64,
+    attitude: Option<&Path>,
+    palette: PaletteArg,
+) -> anyhow::Result<FrameLog> {
+    use orchard_pipeline::canopy_track::{BandConfig, measure_video as measure};
+    let attitude = attitude.map(read_attitude).transpose()?;
+    let cfg = BandConfig {
+        palette: match palette {
+            PaletteArg::WhiteHot => orchard_formats::Palette::WhiteHot,
+            PaletteArg::BlackHot => orchard_formats::Palette::BlackHot,
+        },
+        ..BandConfig::default()
+    };
+    let m = measure(video, hfov_deg, attitude.as_deref(), &cfg)
+        .with_context(|| video.display().to_string())?;
+    for w in &m.warnings {
+        eprintln!("warning: {w}");
+    }
+    let text = m.to_json()?;
+    Ok(FrameLog::from_json(&text).with_context(|| format!("measuring {}", video.display()))?)
+}
+
+#[cfg(feature = "vision")]
+fn measure(a: MeasureArgs) -> anyhow::Result<ExitCode> {
+    let log = measure_video(&a.video, a.hfov_deg, a.attitude.as_deref(), a.palette)?;
+    let json = a
+        .out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"));
+    let text = if json {
+        serde_json::to_string_pretty(&log)?
+    } else {
+        log.to_csv()
+    };
+    write_atomic(&a.out, text.as_bytes())?;
+    let found = log
+        .frames
+        .iter()
+        .filter(|f| f.canopy_row_px.is_some())
+        .count();
+    println!(
+        "{}: canopy band found in {found} of {} frames ({} px high, {:.2} deg vertical field of view); wrote {}",
+        a.video.display(),
+        log.frames.len(),
+        log.image_height_px,
+        log.vfov_deg,
+        a.out.display()
+    );
     Ok(ExitCode::SUCCESS)
 }

@@ -183,11 +183,21 @@ struct SipSimOpts {
     static_friction_ratio: f64,
     /// Stribeck velocity v_s in m/s (>= 0): the friction limit falls from F_s to F_c as
     /// F_c + (F_s - F_c) exp(-(v / v_s)^2); 0 = F_s acts only while the cart is stuck.
-    #[arg(long, default_value_t = 0.0, value_name = "M_PER_S", allow_hyphen_values = true)]
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "M_PER_S",
+        allow_hyphen_values = true
+    )]
     stribeck_velocity: f64,
     /// Amplifier/motor dead zone in V (>= 0): commands below it give no force, larger
     /// ones lose it (u - dz sgn u).
-    #[arg(long, default_value_t = 0.0, value_name = "V", allow_hyphen_values = true)]
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "V",
+        allow_hyphen_values = true
+    )]
     dead_zone: f64,
 }
 
