@@ -81,27 +81,29 @@ pub struct InspectConfig {
 
 /// Two runs of the same row register with at least this share of the local
 /// registration tiles ([`Registration::tiles_used`]); below it they are taken
-/// for runs of different rows (or one reversed). Set from rendered flights
-/// (see `tests/bad_runs.rs` and the pipeline README, "Runs that do not
-/// belong together"): runs of the same row matched 0.87 of their tiles or more,
-/// a run of another row or a reversed one 0.27 or less.
+/// for runs of different rows. Set from rendered flights (RELIABILITY.md,
+/// "Pipeline runs"; debug build, 36-60 ft rows of the six scenarios): a
+/// baseline onto its own row's inspection matched 0.79-0.90 of its tiles, a
+/// baseline onto the inspection of another row (another seed) 0.10-0.24.
 pub const MIN_MATCHED_TILE_SHARE: f64 = 0.6;
 
-/// As [`MIN_MATCHED_TILE_SHARE`] for a clear run (or any unsprayed run)
-/// registered onto a sprayed one: the spray changes the canopy's look, so
-/// fewer tiles register between them (0.45 on cold days with every emitter
-/// working); a clear run of another row matched 0.27 or less.
+/// As [`MIN_MATCHED_TILE_SHARE`] for a clear run registered onto the
+/// sprayed inspection: the spray changes the canopy's look, so fewer tiles
+/// register between them (0.45-0.80 on the same six rendered rows, lowest on
+/// cold days); a clear video of another row matched 0.09-0.25.
 pub const MIN_MATCHED_TILE_SHARE_CLEAR: f64 = 0.35;
 
 /// Two runs of the same row differ in scale ([`crate::register::GlobalModel::scale_x`])
 /// by at most this fraction: a standoff change of 4 ft at 20 ft. A larger
 /// difference is another camera, lens or resolution, or a very different
-/// standoff, which the classifier's geometry does not follow.
+/// standoff, which the classifier's geometry does not follow. Runs of the
+/// same row measured within 0.002.
 pub const MAX_SCALE_DIFFERENCE: f64 = 0.2;
 
 /// Two runs of the same row, once registered, are at most this far apart
 /// (median residual misalignment, pixels of a 336x256 camera's panorama; a
-/// taller panorama scales it). Runs of the same row came within 0.5 px.
+/// taller panorama scales it). Runs of the same row came within 0.13-0.76 px;
+/// a clear run of another row was 9-13 px off.
 pub const MAX_RESIDUAL_MEDIAN_PX: f64 = 2.0;
 
 /// Panorama height the residual limit is stated for, pixels (as in
@@ -738,9 +740,9 @@ fn inspect_rows(
     }
     let (polarity, flight_warnings) = decide_polarity(&known(&readings), manifest.weather);
     // Rows classified with a vote the rest of the flight overturned.
-    for i in 0..states.len() {
-        if states[i].polarity.is_some_and(|p| p != polarity) {
-            states[i] = run_row(i, Some(polarity), &mut readings)?;
+    for (i, state) in states.iter_mut().enumerate() {
+        if state.polarity.is_some_and(|p| p != polarity) {
+            *state = run_row(i, Some(polarity), &mut readings)?;
         }
     }
     progress.update(n, n);
