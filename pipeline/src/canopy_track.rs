@@ -572,7 +572,8 @@ mod tests {
         // 336 x 256 at 45 deg: f = 168 / tan(22.5 deg) = 405.6 px, 2 atan(128 / f) = 35.03 deg.
         let v = vertical_fov_deg(45.0, 336, 256);
         assert!((v - 35.03).abs() < 0.01, "{v}");
-        assert!((vertical_fov_deg(45.0, 640, 512) - v).abs() < 0.05);
+        // 640 x 512 (aspect 1.25, not 1.3125): f = 320 / tan(22.5 deg) = 772.5 px, 36.67 deg.
+        assert!((vertical_fov_deg(45.0, 640, 512) - 36.67).abs() < 0.01);
     }
 
     #[test]
