@@ -14,9 +14,10 @@ use std::time::Instant;
 
 const FRAMES: usize = 500;
 
+/// The median run time (upper middle of an even count; 0 when there are none).
 fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    orchard_common::stats::median(&mut v, orchard_common::stats::Quantile::NearestRank)
+        .unwrap_or(0.0)
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -3,8 +3,8 @@
 //! # Method
 //! Selection, not sorting: [`quantile`] reorders the slice in place with
 //! `select_nth_unstable_by` (introselect, O(n) expected), ordering with
-//! `f64::total_cmp` so a NaN can never panic the comparison. Two definitions are
-//! offered, because the workspace needs both:
+//! `f64::total_cmp` so a NaN can never panic the comparison. Three definitions are
+//! offered, because the workspace uses each:
 //!
 //! - [`Quantile::NearestRank`]: the sample at rank `round(q (n - 1))` (Hyndman and
 //!   Fan's definition 3 family). The result is always one of the samples, which is
@@ -15,6 +15,9 @@
 //!   `q (n - 1)` (Hyndman and Fan's definition 7, the default of R, NumPy and
 //!   Excel's `PERCENTILE.INC`). Its median of an even sample is the mean of the
 //!   two middle values, as a textbook median.
+//! - [`Quantile::LowerRank`]: the sample at rank `floor(q (n - 1))`, never above
+//!   the interpolated value; the panorama's display range uses it (its 0.5 % and
+//!   99.5 % clip points, pinned by the golden mosaic digests).
 //!
 //! Hand-written (a few lines over `select_nth_unstable_by`) because no maintained
 //! crate offers in-place, allocation-free selection quantiles over `f64` with a
@@ -33,6 +36,8 @@ pub enum Quantile {
     NearestRank,
     /// Linear interpolation between the samples at ranks `floor` and `ceil` of `q (n - 1)`.
     Linear,
+    /// The sample at rank `floor(q (n - 1))`.
+    LowerRank,
 }
 
 /// The `q` quantile (`q` clamped to 0..=1) of `v` by `method`, reordering `v`
@@ -54,8 +59,13 @@ pub fn quantile(v: &mut [f64], q: f64, method: Quantile) -> Option<f64> {
     let q = if q.is_nan() { 0.5 } else { q.clamp(0.0, 1.0) };
     let pos = q * (v.len() - 1) as f64;
     match method {
-        Quantile::NearestRank => {
-            let k = (pos.round() as usize).min(v.len() - 1);
+        Quantile::NearestRank | Quantile::LowerRank => {
+            let k = if method == Quantile::NearestRank {
+                pos.round()
+            } else {
+                pos.floor()
+            };
+            let k = (k as usize).min(v.len() - 1);
             let (_, x, _) = v.select_nth_unstable_by(k, f64::total_cmp);
             Some(*x)
         }
@@ -116,6 +126,7 @@ mod tests {
         let pos = q.clamp(0.0, 1.0) * (s.len() - 1) as f64;
         Some(match method {
             Quantile::NearestRank => s[pos.round() as usize],
+            Quantile::LowerRank => s[pos.floor() as usize],
             Quantile::Linear => {
                 let lo = pos.floor() as usize;
                 let hi = pos.ceil() as usize;
@@ -186,7 +197,7 @@ mod tests {
             v in proptest::collection::vec(-1e6f64..1e6, 1..200),
             q in 0.0f64..=1.0,
         ) {
-            for method in [Quantile::NearestRank, Quantile::Linear] {
+            for method in [Quantile::NearestRank, Quantile::Linear, Quantile::LowerRank] {
                 let got = quantile(&mut v.clone(), q, method);
                 let want = naive(&v, q, method);
                 prop_assert_eq!(got, want);

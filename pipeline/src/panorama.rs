@@ -3,6 +3,8 @@
 use std::io::{BufReader, BufWriter};
 use std::path::Path;
 
+use orchard_common::stats::{Quantile, quantile};
+
 use crate::Error;
 
 /// A single-band float image in the video's relative grey units after gain
@@ -86,22 +88,15 @@ impl Panorama {
 
     /// Robust display range: the 0.5 % and 99.5 % percentiles of the covered pixels.
     pub fn display_range(&self) -> Option<(f32, f32)> {
-        let mut v: Vec<f32> = self
+        let mut v: Vec<f64> = self
             .data
             .iter()
-            .copied()
             .filter(|v| v.is_finite())
+            .map(|&v| f64::from(v))
             .collect();
-        if v.is_empty() {
-            return None;
-        }
-        let n = v.len();
-        let lo_i = ((n - 1) as f64 * VIEW_PERCENTILES.0) as usize;
-        let hi_i = ((n - 1) as f64 * VIEW_PERCENTILES.1) as usize;
-        let (_, lo, _) = v.select_nth_unstable_by(lo_i, f32::total_cmp);
-        let lo = *lo;
-        let (_, hi, _) = v.select_nth_unstable_by(hi_i, f32::total_cmp);
-        let hi = *hi;
+        // Lower rank: the clip points are pixels of the panorama (exact in f32).
+        let lo = quantile(&mut v, VIEW_PERCENTILES.0, Quantile::LowerRank)? as f32;
+        let hi = quantile(&mut v, VIEW_PERCENTILES.1, Quantile::LowerRank)? as f32;
         Some((lo, if hi > lo { hi } else { lo + 1.0 }))
     }
 

@@ -2,6 +2,7 @@
 
 use image::ImageEncoder;
 use ndarray::Array2;
+use orchard_common::stats::{Quantile, finite_quantile};
 
 /// Grey stretch: these percentiles of the covered pixels map to black and white.
 const STRETCH_LOW_PCT: f64 = 1.0;
@@ -13,16 +14,12 @@ const DIFFERENCE_FULL_SCALE: f32 = 1.0;
 /// An RGBA image: width, height, pixels row by row.
 pub type Rgba = (u32, u32, Vec<u8>);
 
-/// The value at percentile `pct` (0..100) of the finite values of `a`; `None` if none are finite.
+/// The value at percentile `pct` (0..100) of the finite values of `a` (nearest
+/// rank, so always one of the pixels); `None` if none are finite.
 pub(crate) fn percentile(a: &Array2<f32>, pct: f64) -> Option<f32> {
-    let mut v: Vec<f32> = a.iter().copied().filter(|x| x.is_finite()).collect();
-    if v.is_empty() {
-        return None;
-    }
-    let k = ((pct / 100.0) * (v.len() - 1) as f64).round() as usize;
-    let k = k.min(v.len() - 1);
-    let (_, x, _) = v.select_nth_unstable_by(k, f32::total_cmp);
-    Some(*x)
+    let values = a.iter().map(|&x| f64::from(x));
+    // Exact: the result is one of the f32 samples.
+    finite_quantile(values, pct / 100.0, Quantile::NearestRank).map(|x| x as f32)
 }
 
 /// A float panorama as grey RGBA: the 1st..99th percentile of the covered pixels

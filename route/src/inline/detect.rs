@@ -28,6 +28,8 @@
 
 use std::collections::BTreeMap;
 
+use orchard_common::stats::{self, Quantile};
+
 use crate::Error;
 use crate::inline::sim::FlowSample;
 
@@ -164,17 +166,9 @@ fn features(samples: &[(f64, f64)]) -> Option<(f64, f64)> {
     (l > 0.0).then_some((l, d))
 }
 
+/// The textbook median (mean of the two middle values of an even sample); 0 when empty.
 fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n == 0 {
-        return 0.0;
-    }
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
+    stats::median(v, Quantile::Linear).unwrap_or(0.0)
 }
 
 type Groups = BTreeMap<(usize, u32), Vec<(f64, f64)>>;
