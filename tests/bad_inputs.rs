@@ -13,6 +13,11 @@ use std::time::{Duration, Instant};
 use crate::util;
 
 /// Every file under `dir` with its bytes.
+// Used by the cases of the vision, route and camera features.
+#[cfg_attr(
+    not(any(feature = "vision", feature = "route", feature = "camera")),
+    allow(dead_code)
+)]
 fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     let mut out = BTreeMap::new();
     let mut stack = vec![dir.to_path_buf()];
@@ -70,6 +75,11 @@ fn expect(o: &Output, code: i32, needles: &[&str], max_lines: usize, what: &str)
 
 /// Runs `args` (with `{}` replaced by `dir`), expects an error of exit 1 in one
 /// line naming every needle, and checks that no file of `dir` changed.
+// Used by the cases of the vision, route and camera features.
+#[cfg_attr(
+    not(any(feature = "vision", feature = "route", feature = "camera")),
+    allow(dead_code)
+)]
 fn fails_cleanly(dir: &Path, args: &[&str], needles: &[&str]) -> String {
     let before = snapshot(dir);
     let d = dir.to_str().expect("utf-8 path");

@@ -246,7 +246,7 @@ fn a_rerun_skips_complete_flights_and_force_redoes_them() {
 }
 
 #[test]
-fn merge_names_missing_and_failed_flights_and_exits_2() {
+fn merge_names_missing_and_failed_flights_and_exits_3() {
     let reference = reference();
     let tmp = tempfile::tempdir().expect("tempdir");
     let out = tmp.path().join("out");

@@ -193,7 +193,7 @@ fn bad_manifest_field_is_named() {
 }
 
 #[test]
-fn a_row_with_a_missing_video_is_reported_and_batch_exits_2() {
+fn a_row_with_a_missing_video_is_reported_and_batch_exits_3() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let good = tmp.path().join("good");
     render("clean", 7, 24.0, &good);

@@ -105,7 +105,7 @@ pub fn no_progress(_done: u64, _total: u64) {}
 /// * `progress` - called with `(frames decoded, frames announced)`.
 ///
 /// # Errors
-/// Video errors ([`Error::VideoOpen`], [`Error::NoFrames`], ...), [`Error::BadVideo`]
+/// Video errors ([`Error::Video`]: the file cannot be opened, holds no frame, ...), [`Error::BadVideo`]
 /// for frames too small or of an unexpected size, [`Error::InvalidConfig`].
 ///
 /// # Example
