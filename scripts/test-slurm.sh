@@ -15,7 +15,7 @@
 # never by name. Needs root (the daemons run as root) and the Debian packages
 # slurm-wlm and munge (scripts/install-deps.sh installs them).
 #
-#   scripts/test-slurm.sh            # uses target/debug/orchard (built if absent)
+#   scripts/test-slurm.sh            # uses target/debug/orchard ($CARGO_TARGET_DIR/debug/orchard; built if absent)
 #   ORCHARD_BIN=/path/orchard scripts/test-slurm.sh
 #   KEEP=1 scripts/test-slurm.sh     # keep the temporary folder for a look
 set -euo pipefail
@@ -32,7 +32,8 @@ if [ "$(id -u)" -ne 0 ]; then
   exit 1
 fi
 
-orchard=${ORCHARD_BIN:-$repo/target/debug/orchard}
+# Cargo's own target dir, as `cargo build` below puts it (CARGO_TARGET_DIR honoured).
+orchard=${ORCHARD_BIN:-${CARGO_TARGET_DIR:-$repo/target}/debug/orchard}
 if [ ! -x "$orchard" ]; then
   say "building $orchard"
   (cd "$repo" && cargo build --workspace --locked)

@@ -233,6 +233,14 @@ impl Scene {
                 message: format!("--length-ft must be a positive number of feet, got {length_ft}"),
             });
         }
+        // Before the emitter list is built: 1e9 ft would allocate gigabytes first.
+        if length_ft > 5000.0 {
+            return Err(Error::InvalidOption {
+                message: format!(
+                    "--length-ft {length_ft} is longer than the 5000 ft this renderer supports"
+                ),
+            });
+        }
         let positions = geometry.positions_ft(length_ft);
         if positions.is_empty() {
             return Err(Error::InvalidOption {
@@ -243,13 +251,6 @@ impl Scene {
                         EmitterKind::Spinner => "spinner",
                     },
                     geometry.first_ft + 0.5 * geometry.spacing_ft
-                ),
-            });
-        }
-        if length_ft > 5000.0 {
-            return Err(Error::InvalidOption {
-                message: format!(
-                    "--length-ft {length_ft} is longer than the 5000 ft this renderer supports"
                 ),
             });
         }
@@ -994,6 +995,9 @@ mod tests {
             let e = Scene::new(&s, 1, l).expect_err("bad length");
             assert!(e.to_string().contains("--length-ft"), "{e}");
         }
+        // Refused before the emitter list is built (1e15 ft would need ~10^14 emitters).
+        let e = Scene::new(&s, 1, 1e15).expect_err("huge length");
+        assert!(e.to_string().contains("5000 ft"), "{e}");
         Ok(())
     }
 }
