@@ -5,34 +5,12 @@
 //! `RELIABILITY.md` lists the cases. Every case runs in well under a second
 //! (no video is rendered here); `run_bounded` turns a hang into a failure.
 
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Output;
 use std::time::{Duration, Instant};
 
 use crate::util;
-
-/// Every file under `dir` with its bytes.
-// Used by the cases of the vision, route and camera features.
-#[cfg_attr(
-    not(any(feature = "vision", feature = "route", feature = "camera")),
-    allow(dead_code)
-)]
-fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).expect("read_dir").flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                out.insert(p.clone(), std::fs::read(&p).unwrap_or_default());
-            }
-        }
-    }
-    out
-}
+use crate::util::snapshot;
 
 /// Runs `orchard args`, killing it after `limit` (a hang fails the test).
 fn run_bounded(args: &[&str], limit: Duration) -> Output {

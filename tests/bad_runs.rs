@@ -8,13 +8,14 @@
 //! manifest has a good row and a row per case, so one `inspect` covers them
 //! and every case also checks that the good rows are reported normally.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Output;
 use std::sync::OnceLock;
 
 use serde_json::Value;
 
-use crate::util::{self, orchard, run};
+use crate::util::{self, orchard, run, snapshot};
 
 /// Row length of the rendered flights, feet (short: the module must stay fast).
 const LENGTH_FT: f64 = 24.0;
@@ -31,7 +32,7 @@ struct Fixture {
     /// The rendered flight whose runs the good rows use.
     flight: PathBuf,
     /// Every input file with its bytes before the run.
-    inputs: Vec<(PathBuf, Vec<u8>)>,
+    inputs: BTreeMap<PathBuf, Vec<u8>>,
     out: PathBuf,
     output: Output,
     report: Value,
@@ -102,25 +103,7 @@ fn fixture() -> &'static Fixture {
     })
 }
 
-/// Every file under `dir` with its bytes.
-fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).expect("read_dir").flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                out.push((p.clone(), std::fs::read(&p).expect("read")));
-            }
-        }
-    }
-    out.sort();
-    out
-}
-
-fn assert_unchanged(inputs: &[(PathBuf, Vec<u8>)]) {
+fn assert_unchanged(inputs: &BTreeMap<PathBuf, Vec<u8>>) {
     for (p, bytes) in inputs {
         assert_eq!(
             &std::fs::read(p).unwrap_or_default(),

@@ -2,6 +2,8 @@
 
 #![allow(dead_code)]
 
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// A `Command` for the `orchard` binary under test.
@@ -47,4 +49,22 @@ pub fn render(scenario: &str, seed: u64, length_ft: f64, dir: &std::path::Path, 
     ];
     args.extend_from_slice(extra);
     run_ok(&args);
+}
+
+/// Every file under `dir` with its bytes (to check that a run changed no input).
+pub fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).expect("read_dir").flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let bytes = std::fs::read(&p).expect("read");
+                out.insert(p, bytes);
+            }
+        }
+    }
+    out
 }

@@ -174,19 +174,10 @@ fn render(a: RenderArgs) -> anyhow::Result<ExitCode> {
         },
         ..RenderConfig::default()
     };
-    let bar = util::progress_bar(0, scenario.name);
-    let summary = render_flight(
-        &scenario,
-        a.seed,
-        &a.out,
-        &config,
-        &|done: u64, total: u64| {
-            bar.set_length(total);
-            bar.set_position(done);
-        },
-    )
-    .with_context(|| format!("rendering {} into {}", scenario.name, a.out.display()))?;
-    bar.finish_and_clear();
+    let bar = util::BarProgress(util::progress_bar(0, scenario.name));
+    let summary = render_flight(&scenario, a.seed, &a.out, &config, &bar)
+        .with_context(|| format!("rendering {} into {}", scenario.name, a.out.display()))?;
+    drop(bar);
     let rows = &summary.truth.rows;
     let row = &rows[0];
     let faults: Vec<String> = rows

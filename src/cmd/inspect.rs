@@ -10,7 +10,7 @@ use orchard_datasets::eval::{Evaluation, evaluate, polarity_name};
 use orchard_datasets::formats::{Report, Status, Truth};
 use orchard_pipeline::inspect::{InspectConfig, inspect_to_dir};
 
-use super::util::print_json;
+use super::util::{BarProgress, print_json};
 
 /// The built-in demo flight: the study's experiment 1 (Hadar 7110, hot day).
 const DEMO_SCENARIO: &str = "hadar-hot";
@@ -114,25 +114,7 @@ impl orchard_common::Progress for Bars {
     fn task(&self, name: &str) -> Box<dyn orchard_common::Progress + '_> {
         let pb = flight_bar(Some(&self.mp), &self.prefix);
         pb.set_message(name.to_string());
-        Box::new(TaskBar(pb))
-    }
-}
-
-/// One task's bar (see [`Bars`]).
-struct TaskBar(ProgressBar);
-
-impl orchard_common::Progress for TaskBar {
-    fn update(&self, done: u64, total: u64) {
-        if self.0.length() != Some(total) {
-            self.0.set_length(total);
-        }
-        self.0.set_position(done);
-    }
-}
-
-impl Drop for TaskBar {
-    fn drop(&mut self) {
-        self.0.finish_and_clear();
+        Box::new(BarProgress(pb))
     }
 }
 
@@ -222,19 +204,16 @@ pub fn run_demo(args: DemoArgs) -> anyhow::Result<ExitCode> {
     let scenario = orchard_datasets::Scenario::by_name(DEMO_SCENARIO)?;
     let pb = flight_bar(None, "render");
     pb.set_message(format!("{DEMO_SCENARIO} seed {DEMO_SEED}"));
-    let progress = |done: u64, total: u64| {
-        pb.set_length(total);
-        pb.set_position(done);
-    };
+    let pb = BarProgress(pb);
     orchard_datasets::render_flight(
         &scenario,
         DEMO_SEED,
         &flight,
         &orchard_datasets::RenderConfig::default(),
-        &progress,
+        &pb,
     )
     .with_context(|| format!("rendering the demo flight into {}", flight.display()))?;
-    pb.finish_and_clear();
+    drop(pb);
     eprintln!(
         "rendered the demo flight ({}: {}) into {} in {:.1} s",
         DEMO_SCENARIO,

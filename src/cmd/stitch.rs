@@ -49,15 +49,9 @@ pub fn run(args: StitchArgs) -> anyhow::Result<ExitCode> {
         },
         ..StitchConfig::default()
     };
-    let bar = util::progress_bar(0, "stitching");
-    let progress = |done: u64, total: u64| {
-        if total > 0 && bar.length() != Some(total) {
-            bar.set_length(total);
-        }
-        bar.set_position(done);
-    };
-    let result = stitch_video(&args.video, &config, &progress);
-    bar.finish_and_clear();
+    let bar = util::BarProgress(util::progress_bar(0, "stitching"));
+    let result = stitch_video(&args.video, &config, &bar);
+    drop(bar);
     let result = result?;
     let ft_per_px = match (args.standoff_ft, args.hfov_deg) {
         (Some(s), Some(h)) => Some(geometry::ft_per_px(s, h, result.width)?),

@@ -78,6 +78,26 @@ pub fn install_signal_handlers() {
     });
 }
 
+/// An indicatif bar as the libraries' [`orchard_common::Progress`]: each update
+/// sets the bar's length (when known, i.e. non-zero, and changed) and position;
+/// the bar is cleared when this drops.
+pub struct BarProgress(pub ProgressBar);
+
+impl orchard_common::Progress for BarProgress {
+    fn update(&self, done: u64, total: u64) {
+        if total > 0 && self.0.length() != Some(total) {
+            self.0.set_length(total);
+        }
+        self.0.set_position(done);
+    }
+}
+
+impl Drop for BarProgress {
+    fn drop(&mut self) {
+        self.0.finish_and_clear();
+    }
+}
+
 /// A progress bar over `len` items with a message; hidden when stderr is not a terminal
 /// is indicatif's own behaviour.
 pub fn progress_bar(len: u64, msg: impl Into<String>) -> ProgressBar {

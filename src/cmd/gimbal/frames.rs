@@ -2,6 +2,8 @@
 //! `gimbal render-row`: the CLI side of tracking from frames (issue 18).
 
 use super::*;
+#[cfg(feature = "vision")]
+use crate::cmd::util::BarProgress;
 
 #[cfg(feature = "vision")]
 #[derive(clap::Args)]
@@ -190,19 +192,10 @@ pub(super) fn render_row(a: RenderRowArgs) -> anyhow::Result<ExitCode> {
         canopy_truth: true,
         ..RenderConfig::default()
     };
-    let bar = progress_bar(0, "render");
-    let summary = render_flight(
-        &scenario,
-        a.seed,
-        &a.out,
-        &config,
-        &|done: u64, total: u64| {
-            bar.set_length(total);
-            bar.set_position(done);
-        },
-    )
-    .with_context(|| format!("rendering into {}", a.out.display()))?;
-    bar.finish_and_clear();
+    let bar = BarProgress(progress_bar(0, "render"));
+    let summary = render_flight(&scenario, a.seed, &a.out, &config, &bar)
+        .with_context(|| format!("rendering into {}", a.out.display()))?;
+    drop(bar);
     let frames = summary.truth.rows[0].runs.inspection.frames.len();
     println!(
         "{}: {frames} inspection frames; wrote {} ({})",
