@@ -5,6 +5,8 @@
 //!
 //! - [`Manifest`] (`flight.toml`), [`Report`] (`report.json`), [`Truth`] (`truth.json`);
 //! - [`emitters`]: the physical geometry of the emitter types (product knowledge);
+//! - [`faults`]: `faults.geojson` and `faults.kml` beside the report;
+//! - [`kml_check`]: a structural check of KML against the OGC KML 2.2 schema (for tests);
 //! - [`write_atomic`]: the one atomic-write helper.
 //!
 //! The full format documentation follows (it is `formats/FORMATS.md` in the
@@ -15,7 +17,9 @@
 mod atomic;
 pub mod emitters;
 mod error;
+pub mod faults;
 mod kinds;
+pub mod kml_check;
 pub mod manifest;
 pub mod report;
 pub mod truth;

@@ -1045,94 +1045,23 @@ emitter = "spinner"
         Ok(())
     }
 
-    /// OGC KML 2.2 (OGC 07-147r2) facts the sortie KML must satisfy, checked on the
-    /// parsed document (quick-xml, namespace-resolved): root `kml` in the KML 2.2
-    /// namespace with one `Document`; only the schema's element names, in the
-    /// schema's child order (a Feature's `name` before its Geometry; a Geometry's
-    /// `altitudeMode` before `coordinates`); `altitudeMode` from the schema's
-    /// enumeration; `coordinates` as whitespace-separated `lon,lat[,alt]` tuples
-    /// with lon in [-180, 180] and lat in [-90, 90]; a Point has one tuple and a
-    /// LineString at least two.
+    /// The sortie KML checked against the OGC KML 2.2 schema's structure by the
+    /// shared checker ([`orchard_formats::kml_check`]: namespace, element order,
+    /// leaf values, `lon,lat[,alt]` coordinates, one geometry per Placemark), and
+    /// what a sortie holds: the path LineString first, then one Point per waypoint,
+    /// every coordinate with its altitude.
     fn check_ogc_kml(text: &str) {
-        let root = xml::parse(text, "sortie.kml").unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(
-            (root.ns.as_deref(), root.name.as_str()),
-            (Some(KML_NS), "kml")
-        );
-        assert_eq!(root.children.len(), 1);
-        assert_eq!(root.children[0].name, "Document");
-        // Allowed children, in schema order, of each element used.
-        let order: &[(&str, &[&str])] = &[
-            ("Document", &["name", "Placemark"]),
-            ("Placemark", &["name", "Point", "LineString"]),
-            ("Point", &["altitudeMode", "coordinates"]),
-            ("LineString", &["altitudeMode", "coordinates"]),
-            ("name", &[]),
-            ("altitudeMode", &[]),
-            ("coordinates", &[]),
-        ];
-        for e in root.descendants().into_iter().skip(1) {
-            assert_eq!(e.ns.as_deref(), Some(KML_NS), "{} outside KML 2.2", e.name);
-            let allowed = order
+        let s = orchard_formats::kml_check::check_kml(text).unwrap_or_else(|e| panic!("{e}"));
+        assert!(s.placemarks.len() >= 2, "a path and waypoints");
+        assert_eq!(s.placemarks[0].geometry, "LineString");
+        assert!(s.placemarks[1..].iter().all(|p| p.geometry == "Point"));
+        assert!(s.placemarks.iter().all(|p| p.name.is_some()));
+        assert!(
+            s.placemarks
                 .iter()
-                .find(|(n, _)| *n == e.name)
-                .map(|(_, c)| *c)
-                .unwrap_or_else(|| panic!("<{}> is not expected in a sortie KML", e.name));
-            let mut last = 0;
-            for c in &e.children {
-                let pos = allowed
-                    .iter()
-                    .position(|a| *a == c.name)
-                    .unwrap_or_else(|| panic!("<{}> may not hold <{}>", e.name, c.name));
-                assert!(
-                    pos >= last,
-                    "<{}> before <{}> in <{}>",
-                    c.name,
-                    allowed[last],
-                    e.name
-                );
-                last = pos;
-            }
-            if e.name == "Placemark" {
-                let geoms = e
-                    .children
-                    .iter()
-                    .filter(|c| c.name == "Point" || c.name == "LineString");
-                assert_eq!(geoms.count(), 1, "one geometry per Placemark");
-            }
-            if e.name == "altitudeMode" {
-                assert!(
-                    ["clampToGround", "relativeToGround", "absolute"].contains(&e.text.as_str())
-                );
-            }
-            if e.name == "Point" || e.name == "LineString" {
-                let c = e
-                    .child(KML_NS, "coordinates")
-                    .unwrap_or_else(|| panic!("no coordinates"));
-                let tuples: Vec<Vec<f64>> = c
-                    .text
-                    .split_whitespace()
-                    .map(|t| {
-                        t.split(',')
-                            .map(|x| x.parse().unwrap_or(f64::NAN))
-                            .collect()
-                    })
-                    .collect();
-                for t in &tuples {
-                    assert!((2..=3).contains(&t.len()), "{t:?}");
-                    assert!(
-                        (-180.0..=180.0).contains(&t[0]) && (-90.0..=90.0).contains(&t[1]),
-                        "{t:?}"
-                    );
-                    assert!(t.iter().all(|x| x.is_finite()));
-                }
-                if e.name == "Point" {
-                    assert_eq!(tuples.len(), 1);
-                } else {
-                    assert!(tuples.len() >= 2);
-                }
-            }
-        }
+                .flat_map(|p| &p.coordinates)
+                .all(|t| t.len() == 3)
+        );
     }
 
     #[test]
