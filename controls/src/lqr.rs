@@ -55,8 +55,6 @@ const ITERATION_TOL: f64 = 1e-13;
 const MAX_REFINE_STEPS: usize = 4;
 /// Relative asymmetry tolerated in `Q` and `R`.
 const SYMMETRY_TOL: f64 = 1e-9;
-/// Iteration cap of the eigenvalue (Schur) routine.
-const SCHUR_MAX_ITERATIONS: usize = 10_000;
 
 /// The result of an LQR design (python-control's `K, S, E`).
 #[derive(Debug, Clone, PartialEq)]
@@ -305,33 +303,24 @@ pub fn dare_residual(
     Ok(res / scale.max(f64::MIN_POSITIVE))
 }
 
-/// Eigenvalues of a real square matrix (real Schur form, with an iteration cap so a
-/// pathological input cannot hang).
+/// Eigenvalues of a real square matrix, sorted by increasing real part, then
+/// imaginary part (the one Schur routine is [`crate::poly`]'s, with its
+/// iteration cap, so a pathological input cannot hang).
 ///
 /// # Errors
-/// [`Error::DimensionMismatch`] for a non-square matrix, [`Error::NoStabilisingSolution`]
-/// never; [`Error::EigenvalueFailure`] for non-finite entries or no convergence.
+/// [`Error::DimensionMismatch`] for a non-square matrix; [`Error::EigenvalueFailure`]
+/// for non-finite entries or no convergence.
 pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex64>, Error> {
     if !m.is_square() {
         return Err(Error::DimensionMismatch {
             what: format!("eigenvalues of a {}x{} matrix", m.nrows(), m.ncols()),
         });
     }
-    if m.iter().any(|v| !v.is_finite()) {
-        return Err(Error::EigenvalueFailure {
-            reason: "matrix has non-finite entries".into(),
-        });
-    }
-    if m.nrows() == 0 {
-        return Ok(Vec::new());
-    }
-    let schur = nalgebra::Schur::try_new(m.clone(), f64::EPSILON, SCHUR_MAX_ITERATIONS).ok_or(
-        Error::EigenvalueFailure {
-            reason: "Schur iteration did not converge".into(),
-        },
-    )?;
-    let mut ev: Vec<Complex64> = schur.complex_eigenvalues().iter().copied().collect();
-    ev.sort_by(|x, y| x.re.total_cmp(&y.re).then(x.im.total_cmp(&y.im)));
+    let mut ev = crate::poly::eigenvalues(m).map_err(|e| Error::EigenvalueFailure {
+        reason: e.to_string(),
+    })?;
+    // poly sorts by decreasing real part, then imaginary part: reversed, increasing.
+    ev.reverse();
     Ok(ev)
 }
 
