@@ -71,6 +71,9 @@ enum Command {
     /// In-line flow-sensor alarms: simulate and detect.
     #[cfg(feature = "route")]
     Inline(cmd::route::InlineArgs),
+    /// A flight manifest from folders of recordings (videos + .SRT) and the orchard map (exit 3 if some could not be placed).
+    #[cfg(feature = "route")]
+    Import(cmd::import::ImportArgs),
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -105,6 +108,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Route(a) => cmd::route::run_route(a),
         #[cfg(feature = "route")]
         Command::Inline(a) => cmd::route::run_inline(a),
+        #[cfg(feature = "route")]
+        Command::Import(a) => cmd::import::run(a),
     }
 }
 

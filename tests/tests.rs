@@ -39,5 +39,8 @@ mod route;
 // Real camera files: radiometry and telemetry (`orchard radiometry|telemetry`).
 #[cfg(feature = "camera")]
 mod camera;
+// Geo-referenced flights: SRT + ORCHARD.toml, `orchard import`, emitter lat/lon (issue 14).
+#[cfg(all(feature = "vision", feature = "route", feature = "camera"))]
+mod geo;
 // Bad inputs (issue 16): exit codes, one-line messages, inputs never modified.
 mod bad_inputs;

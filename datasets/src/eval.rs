@@ -376,6 +376,7 @@ mod tests {
             seed: 7,
             spray_polarity: SprayPolarity::Cooling,
             frames: vec![],
+            geo: None,
             rows: vec![TruthRow {
                 id: "A".into(),
                 emitter: EmitterKind::Hadar7110,
@@ -401,6 +402,8 @@ mod tests {
                         zone,
                         score: None,
                         flow_fraction: None,
+                        lat_deg: None,
+                        lon_deg: None,
                     })
                     .collect(),
             }],

@@ -7,6 +7,7 @@
 //!   [`scene::Scene::temperature_f`], the true temperature of any canopy-plane point in any run.
 //! - [`emitters`]: the physical geometry of the emitter types (product knowledge).
 //! - [`formats`]: the manifest, report and truth files.
+//! - [`telemetry`]: the rendered flight's `.SRT` files, `ORCHARD.toml` and emitter lat/lon.
 
 pub mod camera;
 pub mod error;
@@ -22,6 +23,7 @@ pub mod render;
 pub mod scenario;
 pub mod scene;
 pub mod synth;
+pub mod telemetry;
 pub mod video;
 
 pub use render::{RenderConfig, RenderSummary, Strength, render_flight};

@@ -23,6 +23,8 @@ use crate::formats::{
     Camera, Direction, EmitterKind, Emitters, FrameTruth, Layout, Manifest, Palette, RowSpec,
     RunTruth, Runs, Truth, TruthEmitter, TruthRow, Weather,
 };
+use crate::formats::truth::TruthGeo;
+use crate::telemetry::GeoPlacement;
 use crate::noise;
 use crate::scenario::Scenario;
 use crate::scene::{Material, Run, Scene};
@@ -95,6 +97,15 @@ pub struct RenderConfig {
     /// each frame of the inspection video ([`canopy_truth`]). Needs the
     /// `orchard` family. Default: no.
     pub canopy_truth: bool,
+    /// GPS noise of the `.SRT` written beside each video, metres (1 sigma per
+    /// horizontal axis, independent per cue). Default: 1.
+    pub srt_noise_m: f64,
+    /// Row A's 0 ft end (lat, lon), degrees. Default: drawn from the seed
+    /// ([`crate::telemetry::GeoPlacement::from_seed`]).
+    pub geo_origin: Option<(f64, f64)>,
+    /// Geodesic azimuth of row A, degrees clockwise from north. Default:
+    /// drawn from the seed.
+    pub row_bearing_deg: Option<f64>,
 }
 
 /// The camera's kind of automatic gain control.
@@ -135,10 +146,15 @@ impl Default for RenderConfig {
             pitch_disturbance_deg: 0.0,
             pitch_disturbance_period_s: DEFAULT_PITCH_DISTURBANCE_PERIOD_S,
             canopy_truth: false,
+            srt_noise_m: DEFAULT_SRT_NOISE_M,
+            geo_origin: None,
+            row_bearing_deg: None,
         }
     }
 }
 
+/// Default GPS noise of the rendered `.SRT`, metres (1 sigma per axis).
+pub const DEFAULT_SRT_NOISE_M: f64 = 1.0;
 /// Default wavelength of the terrain wave, feet.
 pub const DEFAULT_GROUND_WAVE_LENGTH_FT: f64 = 30.0;
 /// Default main period of the drone pitch disturbance, s.
@@ -772,6 +788,45 @@ fn file_name(row: &str, what: &str) -> String {
     format!("{row}-{what}.mp4")
 }
 
+/// The telemetry file beside video `file_name(row, what)`.
+fn srt_name(row: &str, what: &str) -> String {
+    format!("{row}-{what}.SRT")
+}
+
+/// The orchard map written beside a rendered flight.
+pub const ORCHARD_FILE: &str = "ORCHARD.toml";
+
+/// The `.SRT` of one run's track, starting `clock_s` after the flight's first run.
+fn srt_for(
+    track: &[FrameTruth],
+    row: &crate::telemetry::GeoRow,
+    config: &RenderConfig,
+    place: &GeoPlacement,
+    clock_s: f64,
+    seed: u64,
+) -> String {
+    let lean: Vec<f64> = track
+        .iter()
+        .map(|f| {
+            let r = camera::rotation(f.roll_deg, f.pitch_deg, f.yaw_deg);
+            config.standoff_ft * r[0][2] / r[2][2]
+        })
+        .collect();
+    crate::telemetry::srt_text(
+        &crate::telemetry::SrtRun {
+            frames: track,
+            row,
+            standoff_ft: config.standoff_ft,
+            axis_offset_ft: &lean,
+            start_offset_s: clock_s,
+            seed,
+        },
+        place,
+        config.srt_noise_m,
+        f64::from(video::FPS),
+    )
+}
+
 /// The seed of row `k` of a flight: row 0 (`A`) keeps the flight's seed, so a
 /// one-row flight is exactly the single-row flight of that seed.
 pub fn row_seed(seed: u64, k: usize) -> u64 {
@@ -873,6 +928,28 @@ pub fn render_flight(
             ),
         });
     }
+    if !(config.srt_noise_m.is_finite() && (0.0..=50.0).contains(&config.srt_noise_m)) {
+        return Err(Error::InvalidOption {
+            message: format!(
+                "srt_noise_m {} must be between 0 and 50 m",
+                config.srt_noise_m
+            ),
+        });
+    }
+    if let Some((lat, lon)) = config.geo_origin
+        && !(lat.is_finite() && lat.abs() <= 85.0 && lon.is_finite() && lon.abs() <= 180.0)
+    {
+        return Err(Error::InvalidOption {
+            message: format!(
+                "geo origin ({lat}, {lon}) must be a latitude within +-85 deg and a longitude within +-180 deg"
+            ),
+        });
+    }
+    if config.row_bearing_deg.is_some_and(|b| !b.is_finite()) {
+        return Err(Error::InvalidOption {
+            message: "the row bearing must be a finite number of degrees".into(),
+        });
+    }
     let family = crate::family::check_name(&config.family)?;
     if config.canopy_truth && family != crate::family::DEFAULT_FAMILY {
         return Err(Error::InvalidOption {
@@ -931,6 +1008,16 @@ pub fn render_flight(
     let mut done = 0u64;
     let mut files = Vec::new();
     progress.update(0, total);
+    // Telemetry: where the flight is, when each video starts (one run after
+    // another, a minute apart), and the inspection's first frame's time.
+    let place = GeoPlacement::from_seed(seed, config.geo_origin, config.row_bearing_deg);
+    let spacing_ft = GeoPlacement::row_spacing_ft(standoff);
+    let geo_rows: Vec<_> = (0..config.rows)
+        .map(|k| place.row_line(k, length_ft, spacing_ft))
+        .collect();
+    let fps = f64::from(video::FPS);
+    let mut clock_s = 0.0;
+    let mut flown_at = None;
 
     for (k, scene) in scenes.iter().enumerate() {
         let row = row_id(k);
@@ -990,6 +1077,21 @@ pub fn render_flight(
             }
             writer.finish()?;
             files.push(name);
+            let srt_file = srt_name(row_id, run.as_str());
+            let srt = srt_for(track, &geo_rows[k], config, &place, clock_s, rseed ^ *run as u64);
+            std::fs::write(out_dir.join(&srt_file), srt)?;
+            files.push(srt_file);
+            if *run == Run::Inspection && k == 0 {
+                flown_at = Some(place.timestamp(clock_s, false));
+            }
+            if *run == Run::Inspection && config.rgb {
+                // The visible-light video is the same pass: the same telemetry.
+                let srt = srt_for(track, &geo_rows[k], config, &place, clock_s, rseed ^ *run as u64);
+                let rgb_srt = srt_name(row_id, "rgb");
+                std::fs::write(out_dir.join(&rgb_srt), srt)?;
+                files.push(rgb_srt);
+            }
+            clock_s += track.len() as f64 / fps + 60.0;
         }
 
         if config.rgb
@@ -1086,6 +1188,7 @@ pub fn render_flight(
                 count: scene.emitters.len(),
                 prefix: row_id.to_string(),
             }),
+            geo: Default::default(),
         });
         let run_truth = |r: Run, frames: Vec<FrameTruth>| RunTruth {
             video: Some(file_name(row_id, r.as_str())),
@@ -1098,13 +1201,18 @@ pub fn render_flight(
             emitters: scene
                 .emitters
                 .iter()
-                .map(|e| TruthEmitter {
-                    id: format!("{row_id}{}", e.id.trim_start_matches('A')),
-                    position_ft: e.position_ft,
-                    status: e.status,
-                    zone: e.zone,
-                    score: None,
-                    flow_fraction: Some(e.flow_fraction),
+                .map(|e| {
+                    let ((lat, lon), _) = geo_rows[k].point(e.position_ft, 0.0);
+                    TruthEmitter {
+                        id: format!("{row_id}{}", e.id.trim_start_matches('A')),
+                        position_ft: e.position_ft,
+                        status: e.status,
+                        zone: e.zone,
+                        score: None,
+                        flow_fraction: Some(e.flow_fraction),
+                        lat_deg: Some(lat),
+                        lon_deg: Some(lon),
+                    }
                 })
                 .collect(),
             runs: Runs {
@@ -1125,6 +1233,7 @@ pub fn render_flight(
             water_temp_f: (cond.water_temp_f * 10.0).round() / 10.0,
         }),
         rows: row_specs,
+        orchard: None,
     };
     let truth = Truth {
         tool: format!("orchard {}", env!("CARGO_PKG_VERSION")),
@@ -1134,7 +1243,29 @@ pub fn render_flight(
         spray_polarity: scenes[0].spray_polarity(),
         frames: truth_rows[0].runs.inspection.frames.clone(),
         rows: truth_rows,
+        geo: Some(TruthGeo {
+            orchard: ORCHARD_FILE.into(),
+            origin_lat_deg: place.origin_lat_deg,
+            origin_lon_deg: place.origin_lon_deg,
+            row_bearing_deg: place.row_bearing_deg,
+            row_spacing_ft: spacing_ft,
+            srt_noise_m: config.srt_noise_m,
+            flown_at: flown_at.unwrap_or_default(),
+        }),
     };
+    let orchard = crate::telemetry::orchard_toml(
+        &place,
+        length_ft,
+        config.rows,
+        spacing_ft,
+        scenes[0].emitter_kind,
+        scenes[0].geometry.spacing_ft,
+    )
+    .map_err(|e| Error::Serialize {
+        message: e.to_string(),
+    })?;
+    std::fs::write(out_dir.join(ORCHARD_FILE), orchard)?;
+    files.push(ORCHARD_FILE.to_string());
     let manifest_text = manifest.to_toml_string()?;
     std::fs::write(out_dir.join("flight.toml"), manifest_text)?;
     let truth_text = serde_json::to_string_pretty(&truth).map_err(|e| Error::Serialize {

@@ -145,9 +145,110 @@ pub struct RowSpec {
     pub direction: Direction,
     /// The emitters.
     pub emitters: Emitters,
+    /// The row's map and telemetry (FORMATS.md sections 5.1, 5.2).
+    pub geo: RowGeo,
+}
+
+/// A row's link to the orchard map and its telemetry files (FORMATS.md 5.1, 5.2).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RowGeo {
+    /// The row's id in the map (`map_row`; `None`: the manifest row id).
+    pub map_row: Option<String>,
+    /// Telemetry of the inspection video (`srt` or `inspection_srt`), when named.
+    pub inspection_srt: Option<PathBuf>,
+    /// Telemetry of the baseline video (`baseline_srt`), when named.
+    pub baseline_srt: Option<PathBuf>,
+    /// Telemetry of the clear video (`clear_srt`), when named.
+    pub clear_srt: Option<PathBuf>,
+    /// Which of `standoff_ft`, `start_ft` and `direction` the manifest gave; the
+    /// others are to be measured from the map and the telemetry.
+    pub given: Given,
+}
+
+/// Which of the row's geometry values the manifest gave.
+///
+/// A value left out of a manifest that names a map is measured
+/// (`orchard_pipeline::georef`); until then [`RowSpec`] holds a placeholder
+/// (standoff NaN, start 0 ft, forward) that must not be used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Given {
+    /// `standoff_ft` (or `standoff_m`) was given.
+    pub standoff_ft: bool,
+    /// `start_ft` (or `start_m`) was given.
+    pub start_ft: bool,
+    /// `direction` was given.
+    pub direction: bool,
+}
+
+impl Default for Given {
+    /// Everything given (a manifest written by a program).
+    fn default() -> Self {
+        Given {
+            standoff_ft: true,
+            start_ft: true,
+            direction: true,
+        }
+    }
+}
+
+/// Which run of a row a video is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunKind {
+    /// The run before any spray.
+    Clear,
+    /// The all-working spray.
+    Baseline,
+    /// The spray to be checked.
+    Inspection,
+}
+
+impl RunKind {
+    /// `"clear"`, `"baseline"` or `"inspection"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RunKind::Clear => "clear",
+            RunKind::Baseline => "baseline",
+            RunKind::Inspection => "inspection",
+        }
+    }
 }
 
 impl RowSpec {
+    /// The row's id in the orchard map (`map_row`, else the row id).
+    pub fn map_row_id(&self) -> &str {
+        self.geo.map_row.as_deref().unwrap_or(&self.id)
+    }
+
+    /// The video of run `run`, as written (`None`: no clear run).
+    pub fn video(&self, run: RunKind) -> Option<&Path> {
+        match run {
+            RunKind::Clear => self.clear.as_deref(),
+            RunKind::Baseline => Some(&self.baseline),
+            RunKind::Inspection => Some(&self.inspection),
+        }
+    }
+
+    /// The telemetry file of run `run` of a manifest at `manifest_path`: the one
+    /// named (`inspection_srt`/`srt`, `baseline_srt`, `clear_srt`), else a file
+    /// beside the video with the video's stem and the extension `.SRT` or
+    /// `.srt`, when it exists. `None` when neither is there (a named file that
+    /// does not exist is still returned, so reading it names the problem).
+    pub fn telemetry_path(&self, manifest_path: &Path, run: RunKind) -> Option<PathBuf> {
+        let named = match run {
+            RunKind::Clear => self.geo.clear_srt.as_deref(),
+            RunKind::Baseline => self.geo.baseline_srt.as_deref(),
+            RunKind::Inspection => self.geo.inspection_srt.as_deref(),
+        };
+        if let Some(n) = named {
+            return Some(Manifest::resolve(manifest_path, n));
+        }
+        let video = Manifest::resolve(manifest_path, self.video(run)?);
+        ["SRT", "srt"]
+            .iter()
+            .map(|ext| video.with_extension(ext))
+            .find(|p| p.is_file())
+    }
+
     /// Every emitter of the row with its id and position, in increasing `position_ft`.
     pub fn emitter_positions(&self) -> Vec<EmitterSpec> {
         let mut out: Vec<EmitterSpec> = match &self.emitters {
@@ -173,12 +274,17 @@ pub struct Manifest {
     pub weather: Option<Weather>,
     /// The rows, in file order.
     pub rows: Vec<RowSpec>,
+    /// The orchard map (`orchard = "ORCHARD.toml"`, FORMATS.md sections 5.2 and
+    /// 6), as written (relative to the manifest's folder), when named.
+    pub orchard: Option<PathBuf>,
 }
 
 // The on-disk shape: both unit spellings are optional, and validation picks one.
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawManifest {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    orchard: Option<PathBuf>,
     camera: Camera,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     weather: Option<Weather>,
@@ -197,6 +303,16 @@ struct RawRow {
     clear: Option<PathBuf>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     rgb: Option<PathBuf>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    map_row: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    srt: Option<PathBuf>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    inspection_srt: Option<PathBuf>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    baseline_srt: Option<PathBuf>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    clear_srt: Option<PathBuf>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     standoff_ft: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -358,17 +474,52 @@ impl Manifest {
                      folders would collide on a case-insensitive file system); rename one"
                 )));
             }
-            let standoff_ft = length_ft(&ctx, "standoff", r.standoff_ft, r.standoff_m)?
-                .ok_or_else(|| {
-                    invalid(format!("{ctx}: missing `standoff_ft` (or `standoff_m`)"))
-                })?;
-            if standoff_ft <= 0.0 || standoff_ft > MAX_STANDOFF_FT {
+            let has_map = raw.orchard.is_some();
+            let standoff = length_ft(&ctx, "standoff", r.standoff_ft, r.standoff_m)?;
+            if standoff.is_none() && !has_map {
+                return Err(invalid(format!(
+                    "{ctx}: missing `standoff_ft` (or `standoff_m`); it may only be left out \
+                     when the manifest names the orchard map (`orchard = \"ORCHARD.toml\"`) \
+                     and the row has telemetry, to be measured"
+                )));
+            }
+            if let Some(standoff_ft) = standoff
+                && (standoff_ft <= 0.0 || standoff_ft > MAX_STANDOFF_FT)
+            {
                 return Err(invalid(format!(
                     "{ctx}: standoff must be in (0, {MAX_STANDOFF_FT}] ft, got {standoff_ft} ft"
                 )));
             }
-            let start_ft = length_ft(&ctx, "start", r.start_ft, r.start_m)?.unwrap_or(0.0);
+            let standoff_ft = standoff.unwrap_or(f64::NAN);
+            let start = length_ft(&ctx, "start", r.start_ft, r.start_m)?;
+            let start_ft = start.unwrap_or(0.0);
             within_row(&ctx, "start", start_ft)?;
+            if r.srt.is_some() && r.inspection_srt.is_some() {
+                return Err(invalid(format!(
+                    "{ctx}: both `srt` and `inspection_srt` are given; use one"
+                )));
+            }
+            if r.clear_srt.is_some() && r.clear.is_none() {
+                return Err(invalid(format!(
+                    "{ctx}: `clear_srt` is given but the row has no `clear` video"
+                )));
+            }
+            if let Some(m) = &r.map_row
+                && m.trim().is_empty()
+            {
+                return Err(invalid(format!("{ctx}: `map_row` is empty")));
+            }
+            let geo = RowGeo {
+                map_row: r.map_row,
+                inspection_srt: r.srt.or(r.inspection_srt),
+                baseline_srt: r.baseline_srt,
+                clear_srt: r.clear_srt,
+                given: Given {
+                    standoff_ft: standoff.is_some(),
+                    start_ft: start.is_some(),
+                    direction: r.direction.is_some() || !has_map,
+                },
+            };
             let emitters = match (r.layout, r.emitters) {
                 (Some(_), Some(_)) => {
                     return Err(invalid(format!(
@@ -475,12 +626,14 @@ impl Manifest {
                 start_ft,
                 direction: r.direction.unwrap_or_default(),
                 emitters,
+                geo,
             });
         }
         Ok(Manifest {
             camera: raw.camera,
             weather: raw.weather,
             rows,
+            orchard: raw.orchard,
         })
     }
 
@@ -490,6 +643,7 @@ impl Manifest {
     /// [`Error::Serialize`] if TOML serialisation fails (it does not for valid manifests).
     pub fn to_toml_string(&self) -> Result<String, Error> {
         let raw = RawManifest {
+            orchard: self.orchard.clone(),
             camera: self.camera.clone(),
             weather: self.weather,
             rows: self
@@ -527,11 +681,16 @@ impl Manifest {
                         inspection: r.inspection.clone(),
                         clear: r.clear.clone(),
                         rgb: r.rgb.clone(),
-                        standoff_ft: Some(r.standoff_ft),
+                        map_row: r.geo.map_row.clone(),
+                        srt: None,
+                        inspection_srt: r.geo.inspection_srt.clone(),
+                        baseline_srt: r.geo.baseline_srt.clone(),
+                        clear_srt: r.geo.clear_srt.clone(),
+                        standoff_ft: r.geo.given.standoff_ft.then_some(r.standoff_ft),
                         standoff_m: None,
-                        start_ft: Some(r.start_ft),
+                        start_ft: r.geo.given.start_ft.then_some(r.start_ft),
                         start_m: None,
-                        direction: Some(r.direction),
+                        direction: r.geo.given.direction.then_some(r.direction),
                         layout,
                         emitters,
                     }

@@ -26,6 +26,29 @@ pub struct Truth {
     pub rows: Vec<TruthRow>,
     /// The first row's inspection track, repeated for convenience.
     pub frames: Vec<FrameTruth>,
+    /// Where the flight was placed on the Earth (renders with telemetry).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub geo: Option<TruthGeo>,
+}
+
+/// Where a rendered flight lies on the WGS-84 ellipsoid, and its telemetry noise.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TruthGeo {
+    /// The orchard map written beside the videos (`"ORCHARD.toml"`).
+    pub orchard: String,
+    /// Latitude of row A's 0 ft end, degrees.
+    pub origin_lat_deg: f64,
+    /// Longitude of row A's 0 ft end, degrees.
+    pub origin_lon_deg: f64,
+    /// Geodesic azimuth of row A at its 0 ft end, degrees clockwise from north.
+    pub row_bearing_deg: f64,
+    /// Distance between neighbouring rows, ft.
+    pub row_spacing_ft: f64,
+    /// Standard deviation of the SRT position noise, metres per horizontal axis.
+    pub srt_noise_m: f64,
+    /// Capture time of the first inspection frame (ISO 8601, drone local clock).
+    pub flown_at: String,
 }
 
 /// Ground truth of one row.
@@ -63,6 +86,12 @@ pub struct TruthEmitter {
     /// (0 for a plug, 0.3-0.7 for a partial plug, > 1 for a gusher).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub flow_fraction: Option<f64>,
+    /// True WGS-84 latitude of the emitter, degrees (renders with telemetry).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lat_deg: Option<f64>,
+    /// True WGS-84 longitude of the emitter, degrees (renders with telemetry).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lon_deg: Option<f64>,
 }
 
 /// The runs of a row.

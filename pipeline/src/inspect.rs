@@ -225,6 +225,8 @@ pub struct RowOutcome {
     pub features: Vec<EmitterFeatures>,
     /// The registration checks of its runs (empty when it failed before them).
     pub matches: Vec<RunMatch>,
+    /// What the join to the orchard map measured (`<row>/georef.json`), when geo-referenced.
+    pub georef: Option<serde_json::Value>,
 }
 
 /// The tool string of reports.
@@ -309,11 +311,12 @@ fn stitch_warnings(warnings: &mut Vec<String>, run: &str, r: &StitchResult) {
 fn prepare_row(
     manifest_path: &Path,
     manifest: &Manifest,
-    row: &RowSpec,
+    plan: &crate::georef::RowPlan,
     cfg: &InspectConfig,
     progress: &dyn Progress,
     matches: &mut Vec<RunMatch>,
 ) -> Result<Prepared, String> {
+    let row = &plan.row;
     let mut warnings = Vec::new();
     let direction = row.direction;
     let stitch_cfg = StitchConfig {
@@ -350,12 +353,14 @@ fn prepare_row(
     });
     let insp = insp?;
     stitch_warnings(&mut warnings, "inspection", &insp);
+    // With a map and telemetry: measured, fused with the image track (georef).
+    let (standoff_ft, start_ft) = plan.refine(&insp, manifest.camera.hfov_deg);
     let geometry = RowGeometry::new(
-        row.standoff_ft,
+        standoff_ft,
         manifest.camera.hfov_deg,
         insp.width,
         insp.first_centre_x_px(),
-        row.start_ft,
+        start_ft,
     )
     .map_err(|e| e.to_string())?;
     let base = base?;
@@ -604,13 +609,14 @@ struct Measured {
 fn measure_row(
     manifest_path: &Path,
     manifest: &Manifest,
-    row: &RowSpec,
+    plan: &crate::georef::RowPlan,
     emitters: &[orchard_formats::EmitterSpec],
     cfg: &InspectConfig,
     progress: &dyn Progress,
 ) -> Result<Measured, (String, Vec<RunMatch>)> {
+    let row = &plan.row;
     let mut matches = Vec::new();
-    let prep = prepare_row(manifest_path, manifest, row, cfg, progress, &mut matches)
+    let prep = prepare_row(manifest_path, manifest, plan, cfg, progress, &mut matches)
         .map_err(|e| (e, matches))?;
     match row_effects(&row_input(manifest, row, emitters, &prep)) {
         Ok(effects) => Ok(Measured { prep, effects }),
@@ -660,6 +666,7 @@ fn classify_measured(
                 images: Some(img),
                 features: c.features,
                 matches,
+                georef: None,
             }
         }
         Err(e) => failed_outcome(&row.id, e.to_string(), prep.matches),
@@ -672,6 +679,7 @@ fn failed_outcome(id: &str, reason: String, matches: Vec<RunMatch>) -> RowOutcom
         images: None,
         features: Vec::new(),
         matches,
+        georef: None,
     }
 }
 
@@ -707,13 +715,19 @@ fn inspect_rows(
     let known = |readings: &[Option<PolarityEstimate>]| -> Vec<PolarityEstimate> {
         readings.iter().flatten().copied().collect()
     };
+    let map = crate::georef::FlightMap::load(manifest_path, manifest);
+    let mut flown_at: Option<String> = None;
     let mut run_row = |i: usize,
                        fixed_polarity: Option<SprayPolarity>,
                        readings: &mut Vec<Option<PolarityEstimate>>|
      -> Result<RowState, Error> {
-        let row = &manifest.rows[i];
-        let measured = measure_row(manifest_path, manifest, row, &emitters[i], cfg, progress);
-        let (outcome, polarity, at) = match measured {
+        let plan = map.plan(manifest_path, &manifest.rows[i]);
+        let measured = match &plan {
+            Ok(p) => measure_row(manifest_path, manifest, p, &emitters[i], cfg, progress),
+            Err(e) => Err((e.clone(), Vec::new())),
+        };
+        let row = plan.as_ref().map_or(&manifest.rows[i], |p| &p.row);
+        let (mut outcome, polarity, at) = match measured {
             Err((reason, matches)) => (failed_outcome(&row.id, reason, matches), None, 0),
             Ok(m) => {
                 readings[i] = Some(m.effects.polarity);
@@ -725,6 +739,13 @@ fn inspect_rows(
                 (o, classified.then_some(polarity), at)
             }
         };
+        if let Ok(p) = &plan {
+            p.annotate(&mut outcome.row);
+            outcome.georef = p.summary_json();
+            if flown_at.is_none() && p.is_georeferenced() {
+                flown_at.clone_from(&p.flown_at);
+            }
+        }
         let state = RowState {
             row: outcome.row.clone(),
             polarity,
@@ -763,7 +784,7 @@ fn inspect_rows(
             .unwrap_or_default(),
         spray_polarity: polarity,
         rows,
-        flown_at: None,
+        flown_at,
         weather: manifest.weather,
     })
 }
@@ -865,6 +886,9 @@ pub fn inspect_to_dir(
         }
         if !o.matches.is_empty() {
             json_file(&row_dir.join("registration.json"), &o.matches)?;
+        }
+        if let (Some(g), Some(_)) = (&o.georef, &o.images) {
+            json_file(&row_dir.join("georef.json"), g)?;
         }
         Ok(())
     })?;

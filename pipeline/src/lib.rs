@@ -17,6 +17,7 @@ pub mod canopy_track;
 
 // ---- classification, reports, inspect ----
 pub mod classify;
+pub mod georef;
 pub mod inspect;
 pub mod outdir;
 pub mod report;

@@ -806,6 +806,7 @@ pub fn thermal_manifest(plan: &Plan, orchard: &Orchard, sortie: &Sortie) -> Resu
                 Direction::Forward
             },
             emitters: Emitters::Explicit(emitters),
+            geo: Default::default(),
         });
     }
     let manifest = Manifest {
@@ -816,6 +817,7 @@ pub fn thermal_manifest(plan: &Plan, orchard: &Orchard, sortie: &Sortie) -> Resu
         },
         weather: None,
         rows,
+        orchard: None,
     };
     let body = manifest
         .to_toml_string()

@@ -50,6 +50,8 @@ pub use error::Error;
 pub mod config;
 pub mod export;
 pub mod geo;
+pub mod georef;
+pub mod import;
 pub mod inline;
 pub mod map;
 pub mod model;

@@ -117,6 +117,15 @@ struct RenderArgs {
     /// Mean ground speed, feet per second.
     #[arg(long, default_value_t = 1.5, allow_negative_numbers = true)]
     speed_ft_s: f64,
+    /// GPS noise of the .SRT written beside each video, metres (1 sigma per axis).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    srt_noise_m: f64,
+    /// Row A's 0 ft end as LAT,LON degrees (default: drawn from the seed).
+    #[arg(long, value_parser = parse_lat_lon, allow_negative_numbers = true)]
+    geo_origin: Option<(f64, f64)>,
+    /// Row A's geodesic azimuth, degrees clockwise from north (default: drawn from the seed).
+    #[arg(long, allow_negative_numbers = true)]
+    row_bearing_deg: Option<f64>,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     json: bool,
@@ -141,6 +150,19 @@ pub fn run(args: DatasetArgs) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// `LAT,LON` in degrees.
+fn parse_lat_lon(s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s
+        .split_once(',')
+        .ok_or_else(|| format!("{s:?}: expected LAT,LON (e.g. 42.8735,-85.2590)"))?;
+    let p = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .map_err(|e| format!("{s:?}: {v:?} is not a number ({e})"))
+    };
+    Ok((p(a)?, p(b)?))
 }
 
 fn render(a: RenderArgs) -> anyhow::Result<ExitCode> {
@@ -172,6 +194,9 @@ fn render(a: RenderArgs) -> anyhow::Result<ExitCode> {
             AgcKindArg::Linear => AgcKind::Linear,
             AgcKindArg::Plateau => AgcKind::Plateau,
         },
+        srt_noise_m: a.srt_noise_m,
+        geo_origin: a.geo_origin,
+        row_bearing_deg: a.row_bearing_deg,
         ..RenderConfig::default()
     };
     let bar = util::BarProgress(util::progress_bar(0, scenario.name));

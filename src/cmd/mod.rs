@@ -12,6 +12,8 @@ pub mod gimbal;
 #[cfg(feature = "vision")]
 pub mod inspect;
 #[cfg(feature = "route")]
+pub mod import;
+#[cfg(feature = "route")]
 pub mod route;
 #[cfg(feature = "controls")]
 pub mod segway;
