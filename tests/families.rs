@@ -2,7 +2,10 @@
 //! issue 12): a small seed sweep of short rows of every family that asserts
 //! what holds today without tuning to it: the renders succeed, the truth is
 //! consistent with the manifest and with `family.json`, `orchard inspect`
-//! runs on every flight, and it never calls a fault on a clean row.
+//! runs on every flight (a row it cannot judge is `not_judgeable`, never
+//! failed), it never calls a fault on a clean row and never shifts an id
+//! ([`family_seed_sweep_holds_the_targets_that_hold`]; the targets that do
+//! not hold are listed there).
 //!
 //! The full leave-one-family-out sweep (long enough to score F1 per fault
 //! kind) is `scripts/family-sweep.sh`; its table is in `pipeline/README.md`.
@@ -103,9 +106,10 @@ fn inspect_eval(dir: &Path, out: &Path) -> (Value, Value) {
 }
 
 /// Renders and inspects a faulty short row of every family (truth checks,
-/// inspect runs and reports every emitter).
+/// inspect runs and reports every emitter). Without a clear run a family row
+/// whose wetting pattern does not show is `not_judgeable` (exit 0), never a
+/// failed row.
 #[test]
-#[ignore = "fails today: orchard inspect exits 3 on a trellis/drift row rendered with --no-clear (\"no clear run, and the baseline shows no along-row wetting pattern\"); issue 12"]
 fn every_family_renders_consistent_truth_and_inspects() {
     for (k, family) in FAMILIES.iter().enumerate() {
         for (scenario, seed, extra) in [
@@ -176,7 +180,6 @@ fn family_renders_are_seeded_and_unknown_families_fail() {
 
 /// A clean row of any family: `inspect` never calls a fault (inconclusive is allowed).
 #[test]
-#[ignore = "fails today: orchard inspect exits 3 (row not inspected) on trellis/drift clean rows rendered with --no-clear; issue 12"]
 fn clean_rows_of_every_family_get_no_fault_call() {
     let mut failures = Vec::new();
     for family in ["orchard", "trellis", "drift"] {
@@ -195,4 +198,139 @@ fn clean_rows_of_every_family_get_no_fault_call() {
         failures.is_empty(),
         "fault calls on clean rows: {failures:?}"
     );
+}
+
+/// Flight options by a seed's position in the sweep, the same for every
+/// family and scenario (as `scripts/family-sweep.sh`, 640x512 left to the
+/// long sweep for time): defaults; black-hot + plateau AGC; no clear run;
+/// reverse + strong AGC; two rows (row B reversed) + plateau AGC + black-hot.
+fn sweep_options(position: usize) -> &'static [&'static str] {
+    match position % 5 {
+        0 => &[],
+        1 => &["--palette", "black-hot", "--agc-kind", "plateau"],
+        2 => &["--no-clear"],
+        3 => &["--reverse", "--agc", "strong"],
+        _ => &[
+            "--rows",
+            "2",
+            "--agc-kind",
+            "plateau",
+            "--palette",
+            "black-hot",
+        ],
+    }
+}
+
+/// Pooled counts of a sweep cell (family x scenario), from `orchard eval --json`.
+#[derive(Default, Debug)]
+struct Pool {
+    flights: usize,
+    emitters: u64,
+    inconclusive: u64,
+    tp: u64,
+    fp: u64,
+    fn_: u64,
+    clean_false: u64,
+    id_shifts: u64,
+    failed_rows: usize,
+    not_judged_rows: usize,
+    rows: usize,
+}
+
+impl Pool {
+    fn add(&mut self, report: &Value, eval: &Value) {
+        let u = |v: &Value| v.as_u64().unwrap_or(0);
+        self.flights += 1;
+        self.emitters += u(&eval["emitters"]);
+        self.inconclusive += u(&eval["inconclusive"]);
+        self.tp += u(&eval["any_fault"]["true_positives"]);
+        self.fp += u(&eval["any_fault"]["false_positives"]);
+        self.fn_ += u(&eval["any_fault"]["false_negatives"]);
+        self.clean_false += u(&eval["clean_row_false_alarms"]);
+        self.id_shifts += u(&eval["id_shifts"]);
+        self.failed_rows += eval["failed_rows"].as_array().map_or(0, Vec::len);
+        for r in report["rows"].as_array().into_iter().flatten() {
+            self.rows += 1;
+            if r["verdict"] == "not_judgeable" {
+                self.not_judged_rows += 1;
+            }
+        }
+    }
+}
+
+/// The default suite's seed sweep of the scene families (issue 12): 5 seeds x
+/// {clean, hadar-hot, spinner-cold} x {trellis, drift}, 14 ft rows, the flight
+/// options cycled by seed position ([`sweep_options`]: one seed without a
+/// clear run, one reversed, one two-row flight, both palettes and AGC kinds).
+/// Seeds 651-655 lie in the development range (601-699) and were not used to
+/// set any rule; the leave-one-family-out tables on seeds 801+ are in
+/// `pipeline/README.md`.
+///
+/// Asserted (targets that hold on this sweep): every flight is inspected
+/// (exit 0, no failed row: a row whose spray cannot be judged is
+/// `not_judgeable`, never failed); a report row per truth row; a clean row
+/// gets zero fault calls; emitter ids are never off by one; every
+/// `not_judgeable` row has only `inconclusive` emitters.
+///
+/// NOT asserted, because they do not hold today (the pooled figures are
+/// printed; see `pipeline/README.md`, "Transfer across scene families"):
+/// any-fault F1 >= 0.95 on conclusive calls, the per-kind recalls, zone
+/// accuracy >= 0.90 and inconclusive <= 5 % at effects >= 1x the noise.
+#[test]
+fn family_seed_sweep_holds_the_targets_that_hold() {
+    let mut problems = Vec::new();
+    let mut table = Vec::new();
+    for family in FAMILIES {
+        for scenario in ["clean", "hadar-hot", "spinner-cold"] {
+            let mut pool = Pool::default();
+            for (k, seed) in (651..=655u64).enumerate() {
+                let tmp = tempfile::tempdir().expect("tempdir");
+                let flight = tmp.path().join("flight");
+                render(family, scenario, seed, 14.0, &flight, sweep_options(k));
+                let (report, eval) = inspect_eval(&flight, &tmp.path().join("out"));
+                let tag = format!("{family} {scenario} seed {seed}");
+                let truth = read_json(&flight.join("truth.json"));
+                if report["rows"].as_array().map(Vec::len) != truth["rows"].as_array().map(Vec::len)
+                {
+                    problems.push(format!("{tag}: report rows differ from the truth's"));
+                }
+                for r in report["rows"].as_array().into_iter().flatten() {
+                    let judged = r["verdict"] != "not_judgeable";
+                    let calls = r["emitters"].as_array().into_iter().flatten();
+                    if !judged && calls.clone().any(|e| e["status"] != "inconclusive") {
+                        problems.push(format!("{tag}: a not_judgeable row with calls"));
+                    }
+                }
+                let before = (pool.clean_false, pool.id_shifts, pool.failed_rows);
+                pool.add(&report, &eval);
+                if (pool.clean_false, pool.id_shifts, pool.failed_rows) != before {
+                    problems.push(format!(
+                        "{tag}: clean-row false alarms {}, id shifts {}, failed rows {}",
+                        pool.clean_false - before.0,
+                        pool.id_shifts - before.1,
+                        pool.failed_rows - before.2
+                    ));
+                }
+            }
+            let f1 = if pool.tp == 0 {
+                f64::NAN
+            } else {
+                2.0 * pool.tp as f64 / (2 * pool.tp + pool.fp + pool.fn_) as f64
+            };
+            table.push(format!(
+                "{family:8} {scenario:13} flights {} rows {} (not judged {}) F1 {f1:.2} \
+                 (tp {} fp {} fn {}) inconclusive {}/{}",
+                pool.flights,
+                pool.rows,
+                pool.not_judged_rows,
+                pool.tp,
+                pool.fp,
+                pool.fn_,
+                pool.inconclusive,
+                pool.emitters
+            ));
+        }
+    }
+    println!("{}", table.join("\n"));
+    assert!(problems.is_empty(), "{problems:#?}\n{}", table.join("\n"));
 }

@@ -12,8 +12,7 @@ use orchard_common::stats::{Quantile::NearestRank, median};
 use orchard_formats::Zone;
 
 use super::effects::RowEffects;
-use super::{RowInput, TINY, bad, radius_px};
-use crate::Error;
+use super::{RowInput, TINY, radius_px};
 
 /// Height of the middle of the visibly sprayed canopy band, feet (canopy
 /// roughly 1.5..10.3 ft where the spray shows).
@@ -33,6 +32,11 @@ const PROFILE_SMOOTH_FT: f64 = 0.5;
 /// 9 ft of canopy, `CANOPY_MID_FT` in its middle), feet.
 const PLAUSIBLE_BAND_FT: std::ops::Range<f64> = 4.0..14.0;
 
+/// Why a row has no canopy band to judge (the baseline shows no spray), with
+/// what to do: the row is `not_judgeable`.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct NoBand(pub String);
+
 /// Vertical layout found from the baseline effect: panorama rows of the canopy band.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Band {
@@ -51,12 +55,12 @@ impl Band {
     /// effect `eb`.
     ///
     /// # Errors
-    /// [`Error::BadPanoramas`] when the baseline shows no spray effect.
+    /// [`NoBand`] (why, and what to do) when the baseline shows no spray effect.
     pub fn find(
         input: &RowInput<'_>,
         effects: &RowEffects,
         eb: &Array2<f32>,
-    ) -> Result<Self, Error> {
+    ) -> Result<Self, NoBand> {
         let fpp = input.ft_per_px;
         let (h, w) = input.inspection.dim();
         let col_step = (w / BAND_SAMPLE_COLUMNS).max(1);
@@ -78,14 +82,17 @@ impl Band {
             .fold(f64::MIN, f64::max);
         let band_ok = peak > MIN_BAND_SNR * effects.noise_baseline.max(TINY) && peak > 0.0;
         if !band_ok {
-            return Err(bad(
-                input.id,
+            return Err(NoBand(
                 if effects.is_fallback() {
                     "no clear run, and the baseline shows no spray effect against its estimated \
-                     unsprayed canopy (is the polarity wrong, or was the baseline not sprayed?)"
+                     unsprayed canopy: check that the baseline was sprayed, fly the clear run \
+                     (spray off) and inspect again"
                 } else {
-                    "the baseline shows no spray effect against the clear run (is the polarity or the clear run wrong?)"
-                },
+                    "the baseline shows no spray effect against the clear run: check that the \
+                     baseline was sprayed and the clear run was not, or fly again on a hotter, \
+                     drier afternoon"
+                }
+                .to_string(),
             ));
         }
         let (top, bottom) = longest_run_above(&profile, CANOPY_BAND_FRAC * peak);

@@ -75,6 +75,11 @@ impl Decision {
         }
     }
 
+    /// The decision on every emitter of a row that cannot be judged.
+    pub(super) fn row_not_judgeable() -> Self {
+        Self::inconclusive("the row's spray cannot be judged (see the row)".into())
+    }
+
     fn inconclusive(reason: String) -> Self {
         Self {
             status: Status::Inconclusive,
@@ -160,7 +165,7 @@ pub(super) fn abstain(
     row_not_judgeable: bool,
 ) -> Decision {
     if row_not_judgeable {
-        return Decision::inconclusive("the row's spray cannot be judged (see the row)".into());
+        return Decision::row_not_judgeable();
     }
     if coverage < MIN_CELL_COVERAGE {
         return Decision::inconclusive(format!(

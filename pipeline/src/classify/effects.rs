@@ -54,13 +54,20 @@ pub struct PolarityEstimate {
     pub confidence: f64,
 }
 
-/// A grey mapping `slope * grey + intercept` from one run's units into another's.
+/// A grey mapping from one run's units into another's: `slope * r(grey) +
+/// intercept`, `r` the camera-response change between the runs, a power law
+/// `FULL_SCALE_GREY (grey / FULL_SCALE_GREY)^exponent` counted from the cold
+/// end of the palette (from black in white-hot, from white in black-hot).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct GreyMap {
     /// Slope.
     pub slope: f32,
     /// Intercept, grey units of the target run.
     pub intercept: f32,
+    /// Exponent of the response change (1: the runs differ by gain and offset only).
+    pub exponent: f32,
+    /// Whether grey is counted from white (black-hot palette).
+    pub black_hot: bool,
 }
 
 impl GreyMap {
@@ -68,11 +75,45 @@ impl GreyMap {
     const IDENTITY: Self = Self {
         slope: 1.0,
         intercept: 0.0,
+        exponent: 1.0,
+        black_hot: false,
     };
 
     /// `grey` in the target run's units.
     pub fn apply(self, grey: f32) -> f32 {
-        self.slope * grey + self.intercept
+        self.slope * response(grey, self.exponent, self.black_hot) + self.intercept
+    }
+}
+
+/// Full scale of the videos' grey (8-bit).
+const FULL_SCALE_GREY: f32 = 255.0;
+/// Exponents of the response change searched between two runs: the camera
+/// maps scene temperature to grey through a power law whose exponent its
+/// automatic gain may change between runs (a few per cent up to about 15 %
+/// either way, more with a strong gain); a line fit alone would then
+/// misplace the mid-grey canopy by more than a weak spray's effect.
+const RESPONSE_EXPONENT_RANGE: (f32, f32) = (0.8, 1.25);
+/// Steps of that search (0.01 apart).
+const RESPONSE_EXPONENT_STEPS: usize = 45;
+/// The fitted exponent replaces 1 only when it lowers the anchor fit's noise
+/// by at least this fraction: sky and ground texture alone move that noise by
+/// up to 15 % between exponents on the original renderer's flights (whose
+/// scores must not move), so a smaller gain is not evidence of a changed
+/// response. A strong gain's response change (a `trellis` flight with
+/// `--agc strong`: 40 %) passes; a normal one (11 %) does not, and such a
+/// weak-spray row is then mostly not judgeable.
+const RESPONSE_MIN_NOISE_GAIN: f64 = 0.2;
+
+/// The power-law response change `r` of [`GreyMap`].
+fn response(grey: f32, exponent: f32, black_hot: bool) -> f32 {
+    if exponent == 1.0 {
+        return grey;
+    }
+    let pow = |g: f32| FULL_SCALE_GREY * (g.max(0.0) / FULL_SCALE_GREY).powf(exponent);
+    if black_hot {
+        FULL_SCALE_GREY - pow(FULL_SCALE_GREY - grey)
+    } else {
+        pow(grey)
     }
 }
 
@@ -98,6 +139,10 @@ pub struct RowEffects {
     /// Without a clear run: the unsprayed level of each panorama row estimated
     /// from the baseline (baseline units), which stands in for the clear run.
     pub(super) dry_level: Option<Vec<f32>>,
+    /// Why the row's spray cannot be judged at all (a row without a clear run
+    /// whose baseline shows no wetting pattern to estimate the unsprayed canopy
+    /// from): the effect maps are then empty and the row is `not_judgeable`.
+    pub not_judgeable: Option<String>,
 }
 
 impl RowEffects {
@@ -134,7 +179,9 @@ fn reference_difference(
     reference_name: &str,
     run: ArrayView2<'_, f32>,
     reference: ArrayView2<'_, f32>,
+    palette: Palette,
 ) -> Result<ReferenceDifference, Error> {
+    let black_hot = palette == Palette::BlackHot;
     // Rows that both runs cover over a fair share of the row: the registered
     // runs need not span the same heights.
     let rows: Vec<usize> = (0..run.nrows())
@@ -192,15 +239,39 @@ fn reference_difference(
             ),
         ));
     }
-    let a0 = (mgy - msy) / (mgx - msx);
-    let b0 = msy - a0 * msx;
     let (mut xs, mut ys) = (sx, sy);
     xs.extend(gx);
     ys.extend(gy);
-    let fit = robust_line(&xs, &ys, (a0, b0), ANCHOR_FIT_ITERATIONS).ok_or_else(too_few)?;
+    let fit_with = |exponent: f32| {
+        let xr: Vec<f64> = xs
+            .iter()
+            .map(|&x| f64::from(response(x as f32, exponent, black_hot)))
+            .collect();
+        let (rs, rg) = (
+            f64::from(response(msx as f32, exponent, black_hot)),
+            f64::from(response(mgx as f32, exponent, black_hot)),
+        );
+        let a0 = (mgy - msy) / (rg - rs);
+        let init = (a0, msy - a0 * rs);
+        robust_line(&xr, &ys, init, ANCHOR_FIT_ITERATIONS).map(|f| (exponent, f))
+    };
+    let linear = fit_with(1.0).ok_or_else(too_few)?;
+    let curved = (0..=RESPONSE_EXPONENT_STEPS)
+        .map(|k| {
+            let (lo, hi) = RESPONSE_EXPONENT_RANGE;
+            lo + (hi - lo) * k as f32 / RESPONSE_EXPONENT_STEPS as f32
+        })
+        .filter_map(fit_with)
+        .min_by(|a, b| a.1.sigma.total_cmp(&b.1.sigma));
+    let (exponent, fit) = match curved {
+        Some(c) if c.1.sigma < (1.0 - RESPONSE_MIN_NOISE_GAIN) * linear.1.sigma => c,
+        _ => linear,
+    };
     let map = GreyMap {
         slope: fit.slope as f32,
         intercept: fit.intercept as f32,
+        exponent,
+        black_hot,
     };
     let mut difference = Array2::<f32>::from_elem(run.dim(), f32::NAN);
     Zip::from(&mut difference)
@@ -290,9 +361,10 @@ fn weak_effect_warning(confidence: f64, snr: f64) -> Option<String> {
 /// a lower polarity confidence.
 ///
 /// # Errors
-/// [`Error::BadPanoramas`] when the panoramas differ in size, the runs cannot
-/// be normalised (too little overlap, no sky/ground contrast), or, without a
-/// clear run, the baseline shows no wetting pattern along the row.
+/// [`Error::BadPanoramas`] when the panoramas differ in size or the runs cannot
+/// be normalised (too little overlap, no sky/ground contrast). Without a clear
+/// run, a baseline that shows no wetting pattern along the row is no error: the
+/// effects say why the row cannot be judged ([`RowEffects::not_judgeable`]).
 pub fn row_effects(input: &RowInput<'_>) -> Result<RowEffects, Error> {
     let dim = input.inspection.dim();
     if input.baseline.dim() != dim || input.clear.is_some_and(|c| c.dim() != dim) {
@@ -307,8 +379,22 @@ pub fn row_effects(input: &RowInput<'_>) -> Result<RowEffects, Error> {
     let Some(clear) = input.clear else {
         return row_effects_without_clear(input);
     };
-    let base = reference_difference(input.id, "baseline", "clear", input.baseline, clear)?;
-    let insp = reference_difference(input.id, "inspection", "clear", input.inspection, clear)?;
+    let base = reference_difference(
+        input.id,
+        "baseline",
+        "clear",
+        input.baseline,
+        clear,
+        input.palette,
+    )?;
+    let insp = reference_difference(
+        input.id,
+        "inspection",
+        "clear",
+        input.inspection,
+        clear,
+        input.palette,
+    )?;
     let reading = canopy_polarity(input, &base.difference)?;
     let snr = reading.snr(base.noise);
     let confidence = snr_confidence(snr);
@@ -327,6 +413,7 @@ pub fn row_effects(input: &RowInput<'_>) -> Result<RowEffects, Error> {
         },
         warnings,
         dry_level: None,
+        not_judgeable: None,
     })
 }
 
@@ -336,15 +423,14 @@ pub fn row_effects(input: &RowInput<'_>) -> Result<RowEffects, Error> {
 fn row_effects_without_clear(input: &RowInput<'_>) -> Result<RowEffects, Error> {
     let geo = ZoneGeometry::of(input.kind);
     let nominal = input.nominal_columns();
-    let dry = noclear::dry_reference(input.baseline, geo, input.ft_per_px, &nominal).ok_or_else(
-        || {
-            bad(
-                input.id,
-                "no clear run, and the baseline shows no along-row wetting pattern to estimate \
-                 the unsprayed canopy from",
-            )
-        },
-    )?;
+    let Some(dry) = noclear::dry_reference(input.baseline, geo, input.ft_per_px, &nominal) else {
+        return Ok(unjudgeable_effects(
+            input,
+            "no clear run, and the baseline shows no along-row wetting pattern to estimate the \
+             unsprayed canopy from (the emitters' plumes overlap, or the spray barely shows): \
+             fly the clear run (the row with the spray off) and inspect again",
+        ));
+    };
     // Baseline grey -> inspection grey on the never-wet sky and ground rows.
     let insp = reference_difference(
         input.id,
@@ -352,6 +438,7 @@ fn row_effects_without_clear(input: &RowInput<'_>) -> Result<RowEffects, Error> 
         "baseline",
         input.inspection,
         input.baseline,
+        input.palette,
     )?;
     let map_i = insp.map;
     let level = |y: usize| dry.level[y];
@@ -395,7 +482,29 @@ fn row_effects_without_clear(input: &RowInput<'_>) -> Result<RowEffects, Error> 
         },
         warnings,
         dry_level: Some(dry.level),
+        not_judgeable: None,
     })
+}
+
+/// The effects of a row whose spray cannot be judged at all (`reason`):
+/// empty (NaN) maps, zero SNR, a polarity reading of no weight.
+fn unjudgeable_effects(input: &RowInput<'_>, reason: &str) -> RowEffects {
+    let empty = Array2::<f32>::from_elem(input.inspection.dim(), f32::NAN);
+    RowEffects {
+        d_baseline: empty.clone(),
+        d_inspection: empty,
+        noise_baseline: f64::NAN,
+        snr: 0.0,
+        map_baseline: GreyMap::IDENTITY,
+        map_inspection: GreyMap::IDENTITY,
+        polarity: PolarityEstimate {
+            polarity: SprayPolarity::Cooling,
+            confidence: 0.0,
+        },
+        warnings: Vec::new(),
+        dry_level: None,
+        not_judgeable: Some(reason.to_string()),
+    }
 }
 
 /// The row's own polarity reading (see [`row_effects`]).
@@ -406,9 +515,10 @@ pub fn estimate_polarity(input: &RowInput<'_>) -> Result<PolarityEstimate, Error
     row_effects(input).map(|e| e.polarity)
 }
 
-/// Combines the rows' polarity readings into the flight's (confidence-weighted vote).
+/// Combines the rows' polarity readings into the flight's (confidence-weighted
+/// vote); `None` when no row carries any weight (then the weather decides).
 pub fn flight_polarity(rows: &[PolarityEstimate]) -> Option<PolarityEstimate> {
-    if rows.is_empty() {
+    if rows.iter().all(|r| r.confidence <= 0.0) {
         return None;
     }
     let vote: f64 = rows

@@ -5,7 +5,11 @@
 //! 1. **Gain normalisation.** Every panorama is in its own run's grey units
 //!    (automatic gain differs between runs). Sky above the row and ground below
 //!    it are never wet, so the clear panorama is mapped into each sprayed run's
-//!    units by a robust line fit on those rows (Tukey IRLS). The spray effect of
+//!    units by a robust line fit on those rows (Tukey IRLS), through a
+//!    power-law change of the camera response when that fits the anchors
+//!    clearly better (the automatic gain may change the response's exponent
+//!    between runs, which a line would carry into the mid-grey canopy as a
+//!    false spray effect). The spray effect of
 //!    a run is then `E = s * (run - mapped clear)`, `s` the grey direction of the
 //!    water temperature, and is zero wherever the spray does not reach.
 //! 2. **Spray polarity.** The sign of the baseline's effect over the canopy
@@ -43,6 +47,18 @@
 //! the baseline shows against the spray direction (the dry texture is no
 //! longer subtracted). Such rows carry a "no clear run" warning, emitter
 //! scores are pulled toward 0.5 and the polarity confidence is lowered.
+//! When the baseline shows no wetting pattern to fit (the plumes overlap so
+//! much that the canopy is wetted evenly along the row, or the spray barely
+//! shows) the unsprayed level cannot be told from the sprayed one: the row is
+//! `not_judgeable` ("fly the clear run"), its polarity reading carries no
+//! weight, and it is never a failed row.
+//!
+//! # Not judgeable
+//! A row is `not_judgeable` (every emitter `inconclusive`, no fault call,
+//! the reason says what to do) when its spray cannot be read: no wetting
+//! pattern without a clear run, no sprayed canopy band, a spray effect under
+//! 0.7x the anchor noise, a band too short for the zones, or remaining-effect
+//! ratios too spread for a full plug to stand out (`decide`).
 
 //!
 //! # Stages
@@ -264,8 +280,12 @@ fn middle_rows(rows: &[usize]) -> (usize, usize) {
 /// `effects` comes from [`row_effects`] for the same input; `polarity` is the
 /// flight's (it sets which way "more spray" points).
 ///
+/// A row whose spray cannot be judged (the effects say so, or the baseline
+/// shows no sprayed canopy band) is classified `not_judgeable` with the
+/// reason, every emitter `inconclusive`: never a failed row.
+///
 /// # Errors
-/// [`Error::BadPanoramas`] when no canopy band can be found.
+/// None today; the `Result` is kept for input the stages may refuse.
 pub fn classify_row(
     input: &RowInput<'_>,
     effects: &RowEffects,
@@ -277,9 +297,15 @@ pub fn classify_row(
     let r_smooth = radius_px(SMOOTH_FT, input.ft_per_px);
     let mut warnings = effects.warnings.clone();
 
+    if let Some(reason) = &effects.not_judgeable {
+        return Ok(not_judgeable_row(input, warnings, reason.clone()));
+    }
     // Where the canopy is and where each emitter sits, from the row-level effect.
     let smoothed = effects.smoothed_baseline(sign, r_smooth);
-    let band = Band::find(input, effects, &smoothed)?;
+    let band = match Band::find(input, effects, &smoothed) {
+        Ok(b) => b,
+        Err(band::NoBand(reason)) => return Ok(not_judgeable_row(input, warnings, reason)),
+    };
     warnings.extend(band.height_warning());
     let columns = EmitterColumns::locate(input, &smoothed, &band, geo, cfg);
     warnings.extend(columns.warning.clone());
@@ -367,6 +393,55 @@ pub fn classify_row(
         verdict_reason,
         ratio_noise: remaining.noise,
     })
+}
+
+/// The classification of a row whose spray cannot be judged (`reason`, with
+/// what to do): every emitter `inconclusive`, no fault call, no marks.
+fn not_judgeable_row(
+    input: &RowInput<'_>,
+    warnings: Vec<String>,
+    reason: String,
+) -> RowClassification {
+    let emitters = input
+        .emitters
+        .iter()
+        .map(|e| {
+            let d = decide::Decision::row_not_judgeable();
+            EmitterReport {
+                id: e.id.clone(),
+                position_ft: e.position_ft,
+                status: d.status,
+                zone: d.zone,
+                score: d.score,
+                panorama_px: None,
+                reason: d.reason,
+                lat_deg: None,
+                lon_deg: None,
+            }
+        })
+        .collect();
+    let features = input
+        .nominal_columns()
+        .into_iter()
+        .map(|x_px| EmitterFeatures {
+            x_px,
+            remaining_upper: None,
+            remaining_lower: None,
+            excess_peak: 0.0,
+            excess_height_ft: f64::NAN,
+        })
+        .collect();
+    RowClassification {
+        emitters,
+        features,
+        difference: Array2::from_elem(input.inspection.dim(), f32::NAN),
+        marks: Vec::new(),
+        warnings,
+        canopy_band_px: (f64::NAN, f64::NAN),
+        verdict: Verdict::NotJudgeable,
+        verdict_reason: Some(reason),
+        ratio_noise: f64::NAN,
+    }
 }
 
 #[cfg(test)]

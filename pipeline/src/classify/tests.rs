@@ -394,10 +394,11 @@ fn without_clear_run_from_the_modulation_alone() -> Result<(), Error> {
 }
 
 /// A "baseline" that was never sprayed (the clear run passed as baseline) has
-/// no wetting pattern: without a clear run the row is refused with one clear
-/// message instead of inventing faults.
+/// no wetting pattern: without a clear run the row is `not_judgeable`, with one
+/// clear reason and what to do, instead of inventing faults or failing; its
+/// polarity reading carries no weight in the flight's vote.
 #[test]
-fn without_clear_run_an_unsprayed_baseline_is_refused() {
+fn without_clear_run_an_unsprayed_baseline_is_not_judgeable() -> Result<(), Error> {
     let sim = simulate("hadar-hot", 45, 40.0, Palette::WhiteHot);
     let input = RowInput {
         id: "A",
@@ -410,16 +411,24 @@ fn without_clear_run_an_unsprayed_baseline_is_refused() {
         x0_px: sim.x0_px,
         palette: Palette::WhiteHot,
     };
-    let result = row_effects(&input).and_then(|fx| {
-        classify_row(
-            &input,
-            &fx,
-            fx.polarity.polarity,
-            &ClassifierConfig::default(),
-        )
-    });
-    let err = result.expect_err("an unsprayed baseline must not classify");
-    assert!(err.to_string().contains("no clear run"), "{err}");
+    let fx = row_effects(&input)?;
+    assert_eq!(fx.polarity.confidence, 0.0);
+    assert_eq!(flight_polarity(&[fx.polarity]), None);
+    let c = classify_row(
+        &input,
+        &fx,
+        fx.polarity.polarity,
+        &ClassifierConfig::default(),
+    )?;
+    assert_eq!(c.verdict, Verdict::NotJudgeable);
+    let reason = c.verdict_reason.as_deref().unwrap_or_default();
+    assert!(
+        reason.contains("no clear run") && reason.contains("fly the clear run"),
+        "{reason}"
+    );
+    assert_eq!(inconclusive_ids(&c).len(), c.emitters.len());
+    assert!(c.marks.is_empty());
+    Ok(())
 }
 
 // ---- abstention ----
@@ -508,8 +517,8 @@ fn a_spray_the_video_cannot_show_is_not_judged() -> Result<(), Error> {
         x0_px: sim.x0_px,
         palette: Palette::WhiteHot,
     };
-    // Either the row is refused outright (no canopy band at all) or it is
-    // classified as not judgeable; it must never make fault calls.
+    // The row is classified as not judgeable (never failed); it must never
+    // make fault calls.
     let fx = row_effects(&input)?;
     match classify_row(
         &input,
@@ -517,7 +526,7 @@ fn a_spray_the_video_cannot_show_is_not_judged() -> Result<(), Error> {
         fx.polarity.polarity,
         &ClassifierConfig::default(),
     ) {
-        Err(e) => assert!(e.to_string().contains("no spray effect"), "{e}"),
+        Err(e) => panic!("a row with unreadable spray must be not judgeable, not fail: {e}"),
         Ok(c) => {
             assert_eq!(c.verdict, Verdict::NotJudgeable, "{:?}", c.warnings);
             assert!(
