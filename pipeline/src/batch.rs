@@ -679,7 +679,7 @@ pub fn merge(out: &Path) -> Result<Summary, Error> {
         // No complete flight: the header alone, as a flight's report.csv with no row.
         let mut h = vec!["flight".to_string()];
         h.extend(
-            ["row", "emitter", "position_ft", "status", "zone", "score"]
+            crate::report::REPORT_CSV_COLUMNS
                 .iter()
                 .map(|s| s.to_string()),
         );
@@ -946,7 +946,7 @@ mod tests {
         assert_eq!(problems, ["bad", "late"]);
         assert_eq!(
             std::fs::read_to_string(out.join(REPORT_CSV))?,
-            "flight,row,emitter,position_ft,status,zone,score\n"
+            "flight,row,emitter,position_ft,status,zone,score,lat_deg,lon_deg\n"
         );
         let back: Summary =
             serde_json::from_str(&std::fs::read_to_string(out.join(SUMMARY_FILE))?)?;
@@ -982,8 +982,8 @@ mod tests {
             .collect();
         write_plan(out, &flights)?;
         for (f, csv) in flights.iter().zip([
-            "row,emitter,position_ft,status,zone,score\nB,B1,1.5,plug,center,0.900\n",
-            "row,emitter,position_ft,status,zone,score\n\"A,1\",A1,1.5,ok,,0.100\n",
+            "row,emitter,position_ft,status,zone,score,lat_deg,lon_deg\nB,B1,1.5,plug,center,0.900,36.7502000,-119.7703000\n",
+            "row,emitter,position_ft,status,zone,score,lat_deg,lon_deg\n\"A,1\",A1,1.5,ok,,0.100,,\n",
         ]) {
             let dir = out.join(&f.name);
             std::fs::create_dir_all(&dir)?;
@@ -1002,9 +1002,9 @@ mod tests {
         assert_eq!((summary.flights_ok, summary.flights_failed), (2, 0));
         assert_eq!(
             std::fs::read_to_string(out.join(REPORT_CSV))?,
-            "flight,row,emitter,position_ft,status,zone,score\n\
-             a,\"A,1\",A1,1.5,ok,,0.100\n\
-             b,B,B1,1.5,plug,center,0.900\n"
+            "flight,row,emitter,position_ft,status,zone,score,lat_deg,lon_deg\n\
+             a,\"A,1\",A1,1.5,ok,,0.100,,\n\
+             b,B,B1,1.5,plug,center,0.900,36.7502000,-119.7703000\n"
         );
         std::fs::write(out.join("b").join(REPORT_CSV), "row,emitter\nB,B1\n")?;
         let summary = merge(out)?;

@@ -1,5 +1,15 @@
 //! `report.html`: one self-contained page (inline CSS, PNGs as base64 data URIs,
-//! no script, no network) a grower opens offline.
+//! inline SVG map, no script, no network) a grower opens offline, on a desktop
+//! or on a phone in the block.
+//!
+//! # Method
+//! The page is plain HTML and CSS. Wide content scrolls only inside its own box
+//! (the panorama strips); the tables turn into one card per emitter below
+//! [`PHONE_BREAK_PX`] so nothing runs off a phone's screen, and the map is an SVG
+//! with a `viewBox` that scales to the page width. Each panorama has a foot
+//! ruler under it, drawn from the row's `x0_px` and `ft_per_px`
+//! (`column = x0_px + ft / ft_per_px`), so a position in the table can be found
+//! on the image.
 
 use std::fmt::Write as _;
 
@@ -22,6 +32,14 @@ const CAPTION_HEIGHT_CSS: f64 = 22.0;
 const RULER_HEIGHT_CSS: f64 = 26.0;
 /// Embedded images are shrunk so they are at most this wide, pixels (page weight).
 const MAX_EMBED_WIDTH_PX: usize = 6000;
+/// Height of the foot ruler under the strips, CSS pixels.
+const FT_RULER_HEIGHT_CSS: f64 = 30.0;
+/// Labelled foot-ruler ticks are at least this far apart, CSS pixels.
+const FT_RULER_MAJOR_MIN_CSS: f64 = 56.0;
+/// Unlabelled ticks are at least this far apart, CSS pixels.
+const FT_RULER_MINOR_MIN_CSS: f64 = 7.0;
+/// Below this page width the tables become cards (the CSS media query).
+pub const PHONE_BREAK_PX: u32 = 640;
 
 const STYLE: &str = r#"
 :root { --ink:#1f2a22; --muted:#5d6b61; --line:#d9e0da; --bg:#f6f8f5;
@@ -59,21 +77,37 @@ td.num { text-align:right; font-variant-numeric: tabular-nums; }
 svg text { font-family: system-ui, sans-serif; }
 details { margin:14px 0; } summary { cursor:pointer; color:var(--muted); }
 .tag.inconclusive { background:#6d6d6d; }
+td, .warn, p { overflow-wrap:anywhere; }
+a.nav { display:inline-block; padding:2px 10px; border-radius:12px; background:#234d2c; color:#fff;
+  text-decoration:none; font-size:13px; font-weight:600; margin-right:6px; }
+.ll { color:var(--muted); font-size:12px; font-variant-numeric: tabular-nums; white-space:nowrap; }
+header .when { margin-top:8px; opacity:1; }
+header .when b { font-weight:700; }
+.map .mapsvg { display:block; width:100%; max-width:900px; height:auto; border:1px solid var(--line);
+  border-radius:8px; background:#eef3ea; }
+.maplegend { display:flex; flex-wrap:wrap; gap:4px 16px; }
+.maplegend span { margin-right:0; }
+.sw.round { border-radius:50%; }
+.note { color:var(--muted); font-size:13px; margin:4px 0; }
+.nomap { color:var(--muted); }
+.rowends { font-size:14px; margin:4px 0 8px; }
 @media (max-width: 640px) {
   main { padding: 8px 10px 30px; }
   header { padding: 14px 12px; }
   table, thead, tbody, tr, td { display:block; width:100%; }
+  table { border:none; background:none; }
   thead { display:none; }
-  tr { border-bottom:2px solid var(--line); padding:4px 0; }
+  tr { background:#fff; border:1px solid var(--line); border-radius:8px; padding:6px 0; margin:0 0 10px; }
   td { border:none; padding:3px 10px; }
   td[data-label]::before { content: attr(data-label) ": "; color:var(--muted); font-size:12px; }
   td.num { text-align:left; }
   .card { min-width: 0; flex: 1 1 40%; }
+  .row { padding:10px 8px; }
 }
 footer { color:var(--muted); font-size:12px; margin-top:30px; }
 "#;
 
-fn esc(s: &str) -> String {
+pub(crate) fn esc(s: &str) -> String {
     let mut o = String::with_capacity(s.len());
     for c in s.chars() {
         match c {
@@ -89,7 +123,7 @@ fn esc(s: &str) -> String {
 }
 
 /// Grower-facing name of a status.
-fn status_words(s: Status) -> &'static str {
+pub(crate) fn status_words(s: Status) -> &'static str {
     match s {
         Status::Ok => "Working",
         Status::Plug => "Plugged",
@@ -99,7 +133,7 @@ fn status_words(s: Status) -> &'static str {
     }
 }
 
-fn zone_words(z: Option<Zone>) -> &'static str {
+pub(crate) fn zone_words(z: Option<Zone>) -> &'static str {
     match z {
         None => "",
         Some(Zone::Upper) => "upper emitters",
@@ -118,7 +152,7 @@ fn advice(s: Status) -> &'static str {
     }
 }
 
-fn status_colour(s: Status) -> &'static str {
+pub(crate) fn status_colour(s: Status) -> &'static str {
     match s {
         Status::Ok => "#2e7d32",
         Status::Plug => "#c62828",
@@ -176,7 +210,17 @@ fn row_svg(row: &ReportRow, img: &RowImages) -> Result<String, Error> {
         ));
     }
     let panel_stride = CAPTION_HEIGHT_CSS + PANEL_HEIGHT_CSS;
-    let total_h = RULER_HEIGHT_CSS + panel_stride * panels.len() as f64;
+    let panels_end = RULER_HEIGHT_CSS + panel_stride * panels.len() as f64;
+    let ruler = row
+        .panorama
+        .as_ref()
+        .and_then(|p| foot_ruler_svg(p.x0_px, p.ft_per_px, k, width_css, panels_end));
+    let total_h = panels_end
+        + if ruler.is_some() {
+            FT_RULER_HEIGHT_CSS
+        } else {
+            0.0
+        };
     let mut s = String::new();
     let _ = write!(
         s,
@@ -193,7 +237,7 @@ fn row_svg(row: &ReportRow, img: &RowImages) -> Result<String, Error> {
         let weight = if e.status == Status::Ok { "400" } else { "700" };
         let _ = write!(
             s,
-            r#"<text x="{x:.1}" y="{:.1}" text-anchor="middle" font-size="12" font-weight="{weight}" fill="{colour}"><title>{}</title>{}</text><line x1="{x:.1}" x2="{x:.1}" y1="{:.1}" y2="{total_h}" stroke="{colour}" stroke-opacity="0.35" stroke-dasharray="3 4"/>"#,
+            r#"<text x="{x:.1}" y="{:.1}" text-anchor="middle" font-size="12" font-weight="{weight}" fill="{colour}"><title>{}</title>{}</text><line x1="{x:.1}" x2="{x:.1}" y1="{:.1}" y2="{panels_end}" stroke="{colour}" stroke-opacity="0.35" stroke-dasharray="3 4"/>"#,
             RULER_HEIGHT_CSS - 10.0,
             esc(&format!(
                 "{} at {:.1} ft: {} {}",
@@ -241,8 +285,119 @@ fn row_svg(row: &ReportRow, img: &RowImages) -> Result<String, Error> {
             }
         }
     }
+    if let Some(r) = ruler {
+        s.push_str(&r);
+    }
     s.push_str("</svg></div>");
     Ok(s)
+}
+
+/// Tick spacing of the foot ruler: `(major_ft, minor_ft)` for `ft_per_css`
+/// feet per CSS pixel, majors at least [`FT_RULER_MAJOR_MIN_CSS`] apart (1, 2, 5
+/// times a power of ten) and the finest of 5, 2 or 1 minors per major that keeps
+/// [`FT_RULER_MINOR_MIN_CSS`].
+pub(crate) fn ruler_steps_ft(ft_per_css: f64) -> (f64, f64) {
+    let want = FT_RULER_MAJOR_MIN_CSS * ft_per_css;
+    let p = 10f64.powf(want.log10().floor());
+    let major = [1.0, 2.0, 5.0, 10.0]
+        .into_iter()
+        .map(|m| m * p)
+        .find(|v| *v >= want * (1.0 - 1e-9))
+        .unwrap_or(10.0 * p);
+    let minor = [5.0, 2.0, 1.0]
+        .into_iter()
+        .map(|n| major / n)
+        .find(|m| m / ft_per_css >= FT_RULER_MINOR_MIN_CSS)
+        .unwrap_or(major);
+    (major, minor)
+}
+
+/// The foot ruler band under the strips (`top` CSS px down, `width_css` wide):
+/// a tick every minor step of row position and a label every major step, at
+/// CSS x `(x0_px + ft / ft_per_px) * k`. `None` when the scale is unusable.
+fn foot_ruler_svg(x0_px: f64, ft_per_px: f64, k: f64, width_css: f64, top: f64) -> Option<String> {
+    if !(ft_per_px.is_finite() && ft_per_px > 0.0 && x0_px.is_finite() && k > 0.0) {
+        return None;
+    }
+    let ft_per_css = ft_per_px / k;
+    let (major, minor) = ruler_steps_ft(ft_per_css);
+    let ft_at = |x_css: f64| (x_css / k - x0_px) * ft_per_px;
+    let (ft_lo, ft_hi) = (ft_at(0.0), ft_at(width_css));
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        r##"<g class="ftruler"><rect x="0" y="{top}" width="{width_css}" height="{FT_RULER_HEIGHT_CSS}" fill="#ffffff"/><line x1="0" x2="{width_css}" y1="{top}" y2="{top}" stroke="#1f2a22"/>"##
+    );
+    let first = (ft_lo / minor).ceil() as i64;
+    let last = (ft_hi / minor).floor() as i64;
+    let per_major = (major / minor).round().max(1.0) as i64;
+    for i in first..=last {
+        let ft = i as f64 * minor;
+        let x = (x0_px + ft / ft_per_px) * k;
+        let is_major = i.rem_euclid(per_major) == 0;
+        let len = if is_major { 9.0 } else { 4.0 };
+        let _ = write!(
+            s,
+            r##"<line x1="{x:.1}" x2="{x:.1}" y1="{top}" y2="{:.1}" stroke="#1f2a22"/>"##,
+            top + len
+        );
+        if is_major {
+            let weight = if i == 0 { "700" } else { "400" };
+            let label = if major >= 1.0 {
+                format!("{}", ft.round())
+            } else {
+                format!("{ft:.1}")
+            };
+            let _ = write!(
+                s,
+                r##"<text x="{x:.1}" y="{:.1}" text-anchor="middle" font-size="11" font-weight="{weight}" fill="#1f2a22">{label} ft</text>"##,
+                top + 22.0,
+            );
+        }
+    }
+    s.push_str("</g>");
+    Some(s)
+}
+
+/// The navigate cell of an emitter's table line: a `geo:` link, or a dash.
+fn navigate_cell(e: &orchard_formats::EmitterReport) -> String {
+    super::map::navigate_link(e.lat_deg, e.lon_deg, &e.id)
+        .unwrap_or_else(|| r#"<span class="ll">no position</span>"#.into())
+}
+
+/// "Flown 2026-07-14 at 10:32:05Z" from the report's ISO 8601 `flown_at`.
+fn flown_text(flown_at: Option<&str>) -> String {
+    match flown_at {
+        Some(t) => match t.split_once('T') {
+            Some((date, time)) => format!("Flown <b>{}</b> at <b>{}</b>", esc(date), esc(time)),
+            None => format!("Flown <b>{}</b>", esc(t)),
+        },
+        None => "Flight time not recorded (no telemetry)".into(),
+    }
+}
+
+/// The weather as used, with what it implies for the spray.
+fn weather_text(report: &Report) -> String {
+    match &report.weather {
+        Some(w) => {
+            let expected = w.expected_polarity();
+            let agree = if expected == report.spray_polarity {
+                "as the videos show".to_string()
+            } else {
+                format!(
+                    "but the videos show {} spray",
+                    report.spray_polarity.as_str()
+                )
+            };
+            format!(
+                "Weather as used: air <b>{:.0} &deg;F</b>, water <b>{:.0} &deg;F</b> ({} expected, {agree})",
+                w.air_temp_f,
+                w.water_temp_f,
+                expected.as_str(),
+            )
+        }
+        None => "Weather not given (spray polarity from the videos)".into(),
+    }
 }
 
 fn polarity_text(p: SprayPolarity) -> &'static str {
@@ -335,9 +490,11 @@ pub fn report_html_from_strips(
     );
     let _ = write!(
         h,
-        "<header><h1>Spray fault report</h1><p>Flight <b>{}</b> &middot; {}</p></header><main>",
+        r#"<header><h1>Spray fault report</h1><p>Flight <b>{}</b> &middot; {}</p><p class="when">{} &middot; {}</p></header><main>"#,
         esc(&report.manifest),
-        esc(&report.tool)
+        esc(&report.tool),
+        flown_text(report.flown_at.as_deref()),
+        weather_text(report),
     );
     // Summary cards.
     let fault_class = if faults.is_empty() { "good" } else { "bad" };
@@ -370,16 +527,17 @@ pub fn report_html_from_strips(
             );
         }
         if !inconclusive.is_empty() {
-            h.push_str(r#"<div class="tablewrap"><table class="inconclusive"><thead><tr><th>Row</th><th>Emitter</th><th>Position (ft)</th><th>Why it cannot be told</th></tr></thead><tbody>"#);
+            h.push_str(r#"<div class="tablewrap"><table class="inconclusive"><thead><tr><th>Row</th><th>Emitter</th><th>Position (ft)</th><th>Why it cannot be told</th><th>Navigate</th></tr></thead><tbody>"#);
             for (r, e) in &inconclusive {
                 let _ = write!(
                     h,
-                    r##"<tr><td data-label="Row"><a href="#row-{}">{}</a></td><td data-label="Emitter"><b>{}</b></td><td data-label="Position (ft)" class="num">{:.1}</td><td data-label="Why">{}</td></tr>"##,
+                    r##"<tr><td data-label="Row"><a href="#row-{}">{}</a></td><td data-label="Emitter"><b>{}</b></td><td data-label="Position (ft)" class="num">{:.1}</td><td data-label="Why">{}</td><td data-label="Navigate">{}</td></tr>"##,
                     esc(&super::row_dir_name(&r.id)),
                     esc(&r.id),
                     esc(&e.id),
                     e.position_ft,
                     esc(e.reason.as_deref().unwrap_or("the evidence is too weak")),
+                    navigate_cell(e),
                 );
             }
             h.push_str("</tbody></table></div>");
@@ -395,11 +553,11 @@ pub fn report_html_from_strips(
     if faults.is_empty() {
         h.push_str("<p>No faults found: every emitter sprayed as it did in the baseline.</p>");
     } else {
-        h.push_str("<table><thead><tr><th>Row</th><th>Emitter</th><th>Position (ft)</th><th>Problem</th><th>Where</th><th>Confidence</th><th>What to do</th></tr></thead><tbody>");
+        h.push_str(r#"<table class="faults"><thead><tr><th>Row</th><th>Emitter</th><th>Position (ft)</th><th>Problem</th><th>Where</th><th>Confidence</th><th>What to do</th><th>Navigate</th></tr></thead><tbody>"#);
         for (r, e) in &faults {
             let _ = write!(
                 h,
-                r##"<tr><td data-label="Row"><a href="#row-{}">{}</a></td><td data-label="Emitter"><b>{}</b></td><td data-label="Position (ft)" class="num">{:.1}</td><td data-label="Problem"><span class="tag {}">{}</span></td><td data-label="Where">{}</td><td data-label="Confidence" class="num">{:.0} %</td><td data-label="What to do">{}</td></tr>"##,
+                r##"<tr><td data-label="Row"><a href="#row-{}">{}</a></td><td data-label="Emitter"><b>{}</b></td><td data-label="Position (ft)" class="num">{:.1}</td><td data-label="Problem"><span class="tag {}">{}</span></td><td data-label="Where">{}</td><td data-label="Confidence" class="num">{:.0} %</td><td data-label="What to do">{}</td><td data-label="Navigate">{}</td></tr>"##,
                 esc(&super::row_dir_name(&r.id)),
                 esc(&r.id),
                 esc(&e.id),
@@ -409,10 +567,12 @@ pub fn report_html_from_strips(
                 zone_words(e.zone),
                 e.score * 100.0,
                 advice(e.status),
+                navigate_cell(e),
             );
         }
         h.push_str("</tbody></table>");
     }
+    h.push_str(&super::map::map_section(report));
     // Warnings.
     let warnings: Vec<(&str, &str)> = report
         .rows
@@ -498,6 +658,16 @@ pub fn report_html_from_strips(
                 String::new()
             }
         );
+        if let (Some(a), Some(b)) = (row.start, row.end) {
+            let _ = write!(
+                h,
+                r#"<p class="rowends">0 ft end: {} &nbsp; Far end: {}</p>"#,
+                super::map::navigate_link(Some(a.lat_deg), Some(a.lon_deg), "the 0 ft end")
+                    .unwrap_or_else(|| "unknown".into()),
+                super::map::navigate_link(Some(b.lat_deg), Some(b.lon_deg), "the far end")
+                    .unwrap_or_else(|| "unknown".into()),
+            );
+        }
         if let Some(Some(strip)) = strips.get(i) {
             h.push_str(strip);
         }
@@ -524,6 +694,54 @@ mod tests {
         assert!(html.contains("could not be inspected"));
         // Three strips for the processed row: baseline, inspection, difference.
         assert_eq!(html.matches("<image ").count(), 3);
+        // No positions: the map says so in one line, no geo: links.
+        assert_eq!(html.matches(r#"class="nomap""#).count(), 1);
+        assert!(!html.contains("geo:"));
         Ok(())
+    }
+
+    #[test]
+    fn geo_report_has_map_pins_links_and_header() -> Result<(), Error> {
+        let (mut report, images) = crate::report::tests::sample_report();
+        let row = &mut report.rows[0];
+        row.start = Some(orchard_formats::GeoPoint {
+            lat_deg: 36.75,
+            lon_deg: -119.77,
+        });
+        row.end = Some(orchard_formats::GeoPoint {
+            lat_deg: 36.75,
+            lon_deg: -119.7699,
+        });
+        row.emitters[1].lat_deg = Some(36.75);
+        row.emitters[1].lon_deg = Some(-119.769_98);
+        report.flown_at = Some("2026-07-14T10:32:05Z".into());
+        report.weather = Some(orchard_formats::Weather {
+            air_temp_f: 91.0,
+            water_temp_f: 64.0,
+        });
+        let html = report_html(&report, &images)?;
+        assert_eq!(html.matches(r#"class="pin""#).count(), 1);
+        assert!(html.contains(r#"href="geo:36.7500000,-119.7699800""#));
+        assert!(html.contains("Flown <b>2026-07-14</b> at <b>10:32:05Z</b>"));
+        assert!(html.contains(
+            "air <b>91 &deg;F</b>, water <b>64 &deg;F</b> (cooling expected, as the videos show)"
+        ));
+        assert!(!html.contains(r#"class="nomap""#));
+        Ok(())
+    }
+
+    #[test]
+    fn foot_ruler_ticks_sit_on_the_row_positions() {
+        // 0.1 ft per panorama px, 2 CSS px per panorama px: 0.05 ft per CSS px,
+        // majors at least 56 CSS px = 2.8 ft apart -> 5 ft, minors 1 ft (20 CSS px).
+        assert_eq!(ruler_steps_ft(0.05), (5.0, 1.0));
+        // A coarse panorama: 1 ft per CSS px -> majors at least 56 ft -> 100 ft, minors 20 ft.
+        assert_eq!(ruler_steps_ft(1.0), (100.0, 20.0));
+        let svg = foot_ruler_svg(10.0, 0.1, 2.0, 300.0, 0.0).unwrap_or_default();
+        // The 0 ft tick at column x0 = 10 px -> 20 CSS px; 5 ft at (10 + 50) * 2 = 120.
+        assert!(svg.contains(r#"<line x1="20.0" x2="20.0""#), "{svg}");
+        assert!(svg.contains(r##"x="120.0" y="22.0" text-anchor="middle" font-size="11" font-weight="400" fill="#1f2a22">5 ft"##), "{svg}");
+        // Left of x0 the ruler runs into negative feet (the row's 0 ft end is inside the image).
+        assert!(foot_ruler_svg(10.0, f64::NAN, 2.0, 300.0, 0.0).is_none());
     }
 }

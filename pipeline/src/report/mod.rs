@@ -1,6 +1,8 @@
-//! The fault report files of FORMATS.md section 2: `report.json`, `report.csv`,
-//! the row panoramas as PNG, and one self-contained `report.html` a grower
-//! opens offline.
+//! The fault report files of FORMATS.md sections 2 and 5.2: `report.json`,
+//! `report.csv`, the row panoramas as PNG, `faults.geojson` and `faults.kml`
+//! (written by [`orchard_formats::faults`]), and one self-contained
+//! `report.html` a grower opens offline, with a map of the block when the
+//! report is geo-referenced.
 //!
 //! Every file is written atomically (a temporary file in the same folder, then
 //! a rename), so a reader never sees a half-written report.
@@ -11,11 +13,12 @@
 //! use orchard_pipeline::report::report_csv;
 //! let report = Report { tool: "orchard 0.1.0".into(), manifest: "flight.toml".into(),
 //!     spray_polarity: SprayPolarity::Cooling, rows: vec![], flown_at: None, weather: None };
-//! assert_eq!(report_csv(&report)?, "row,emitter,position_ft,status,zone,score\n");
+//! assert_eq!(report_csv(&report)?, "row,emitter,position_ft,status,zone,score,lat_deg,lon_deg\n");
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
 mod html;
+mod map;
 mod png;
 
 use std::path::{Path, PathBuf};
@@ -25,8 +28,24 @@ use orchard_formats::{PanoramaRef, Report, ReportRow};
 
 use crate::Error;
 
-pub use html::{report_html, report_html_from_strips, row_strips_html};
+pub use html::{PHONE_BREAK_PX, report_html, report_html_from_strips, row_strips_html};
 pub use png::{difference_rgba, grey_rgba, png_bytes};
+
+/// The columns of `report.csv`, in order (`lat_deg`, `lon_deg` empty when the
+/// emitter has no position).
+pub const REPORT_CSV_COLUMNS: [&str; 8] = [
+    "row",
+    "emitter",
+    "position_ft",
+    "status",
+    "zone",
+    "score",
+    "lat_deg",
+    "lon_deg",
+];
+
+/// Decimal places of `lat_deg`/`lon_deg` in `report.csv` (1e-7 deg is about 1 cm).
+const CSV_LAT_LON_DECIMALS: usize = 7;
 
 /// The rectangle of one emitter zone on the inspection panorama, pixels, for
 /// drawing; `emitter` indexes the row's `emitters`.
@@ -122,8 +141,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     })
 }
 
-/// `report.csv`: a header and one line per emitter, `row,emitter,position_ft,status,zone,score`
-/// (`zone` empty when ok).
+/// `report.csv`: a header and one line per emitter,
+/// `row,emitter,position_ft,status,zone,score,lat_deg,lon_deg` ([`REPORT_CSV_COLUMNS`];
+/// `zone` empty when ok, `lat_deg`/`lon_deg` empty when the emitter has no valid
+/// WGS-84 position).
 ///
 /// # Errors
 /// [`Error::Report`] if the CSV writer fails (it does not for in-memory output).
@@ -133,10 +154,16 @@ pub fn report_csv(report: &Report) -> Result<String, Error> {
         message: e.to_string(),
     };
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(["row", "emitter", "position_ft", "status", "zone", "score"])
-        .map_err(|e| err(&e))?;
+    w.write_record(REPORT_CSV_COLUMNS).map_err(|e| err(&e))?;
     for row in &report.rows {
         for e in &row.emitters {
+            let (lat, lon) = match (e.lat_deg, e.lon_deg) {
+                (Some(lat), Some(lon)) if orchard_formats::faults::valid_lat_lon(lat, lon) => (
+                    format!("{lat:.CSV_LAT_LON_DECIMALS$}"),
+                    format!("{lon:.CSV_LAT_LON_DECIMALS$}"),
+                ),
+                _ => (String::new(), String::new()),
+            };
             w.write_record([
                 row.id.as_str(),
                 e.id.as_str(),
@@ -144,6 +171,8 @@ pub fn report_csv(report: &Report) -> Result<String, Error> {
                 e.status.as_str(),
                 e.zone.map_or("", |z| z.as_str()),
                 &format!("{:.3}", e.score),
+                &lat,
+                &lon,
             ])
             .map_err(|e| err(&e))?;
         }
@@ -152,9 +181,10 @@ pub fn report_csv(report: &Report) -> Result<String, Error> {
     String::from_utf8(bytes).map_err(|e| err(&e))
 }
 
-/// Writes the whole report into `dir`: `report.json`, `report.csv`, the row PNGs
-/// (`<row>/inspection.png`, `baseline.png`, `clear.png`, `rgb.png`, `difference.png`) and
-/// `report.html`. `images[i]` belongs to `report.rows[i]` (`None` for a failed row).
+/// Writes the whole report into `dir`: the row PNGs (`<row>/inspection.png`,
+/// `baseline.png`, `clear.png`, `rgb.png`, `difference.png`) and the files of
+/// [`write_report_files`]. `images[i]` belongs to `report.rows[i]` (`None` for a
+/// failed row).
 ///
 /// # Errors
 /// [`Error::File`] / [`Error::Image`] / [`Error::Report`] naming the file that failed.
@@ -163,18 +193,41 @@ pub fn write_report(
     report: &Report,
     images: &[Option<RowImages>],
 ) -> Result<(), Error> {
-    for (row, img) in report.rows.iter().zip(images) {
+    let mut strips = Vec::with_capacity(report.rows.len());
+    for (i, row) in report.rows.iter().enumerate() {
+        let img = images.get(i).and_then(Option::as_ref);
         if let Some(img) = img {
             write_row_images(dir, row, img)?;
         }
+        strips.push(img.map(|img| row_strips_html(row, img)).transpose()?);
     }
+    write_report_files(dir, report, &strips)
+}
+
+/// Writes the report's own files into `dir`, each atomically: `report.json`,
+/// `report.csv`, `faults.geojson`, `faults.kml` (empty collections when nothing
+/// is geo-referenced) and `report.html` from the rows' [`row_strips_html`]
+/// (`strips[i]` belongs to `report.rows[i]`). A writer that streams rows (as
+/// `inspect` does) writes the row images as rows finish and calls this at the end.
+///
+/// # Errors
+/// [`Error::File`] / [`Error::Report`] / [`Error::Format`] naming the file that failed.
+pub fn write_report_files(
+    dir: &Path,
+    report: &Report,
+    strips: &[Option<String>],
+) -> Result<(), Error> {
     let json = serde_json::to_string_pretty(report).map_err(|e| Error::Report {
         path: dir.join("report.json"),
         message: e.to_string(),
     })?;
     write_atomic(&dir.join("report.json"), format!("{json}\n").as_bytes())?;
     write_atomic(&dir.join("report.csv"), report_csv(report)?.as_bytes())?;
-    let html = report_html(report, images)?;
+    orchard_formats::faults::write_faults(dir, report).map_err(|e| match e {
+        orchard_formats::Error::Write { path, source } => Error::File { path, source },
+        other => Error::Format(other),
+    })?;
+    let html = report_html_from_strips(report, strips)?;
     write_atomic(&dir.join("report.html"), html.as_bytes())?;
     Ok(())
 }
@@ -272,8 +325,32 @@ mod tests {
         let csv = report_csv(&report)?;
         assert_eq!(
             csv,
-            "row,emitter,position_ft,status,zone,score\nA 1,A1,3,ok,,0.040\nA 1,A2,5,plug,upper,0.910\n"
+            "row,emitter,position_ft,status,zone,score,lat_deg,lon_deg\nA 1,A1,3,ok,,0.040,,\nA 1,A2,5,plug,upper,0.910,,\n"
         );
+        // Positions, when known, in the last two columns; a broken one stays empty.
+        let (mut report, _) = sample_report();
+        report.rows[0].emitters[0].lat_deg = Some(36.75);
+        report.rows[0].emitters[0].lon_deg = Some(-119.770_123_456);
+        report.rows[0].emitters[1].lat_deg = Some(91.0);
+        report.rows[0].emitters[1].lon_deg = Some(-119.77);
+        let text = report_csv(&report)?;
+        let mut r = csv::Reader::from_reader(text.as_bytes());
+        assert_eq!(
+            r.headers().map_err(|e| Error::Report {
+                path: "h".into(),
+                message: e.to_string()
+            })?,
+            REPORT_CSV_COLUMNS.as_slice()
+        );
+        let lines: Vec<csv::StringRecord> =
+            r.records()
+                .collect::<Result<_, _>>()
+                .map_err(|e| Error::Report {
+                    path: "r".into(),
+                    message: e.to_string(),
+                })?;
+        assert_eq!((&lines[0][6], &lines[0][7]), ("36.7500000", "-119.7701235"));
+        assert_eq!((&lines[1][6], &lines[1][7]), ("", ""));
         Ok(())
     }
 
@@ -287,6 +364,8 @@ mod tests {
             "report.json".to_string(),
             "report.csv".into(),
             "report.html".into(),
+            "faults.geojson".into(),
+            "faults.kml".into(),
             format!("{d}/inspection.png"),
             format!("{d}/baseline.png"),
             format!("{d}/difference.png"),
