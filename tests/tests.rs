@@ -42,5 +42,8 @@ mod camera;
 // Geo-referenced flights: SRT + ORCHARD.toml, `orchard import`, emitter lat/lon (issue 14).
 #[cfg(all(feature = "vision", feature = "route", feature = "camera"))]
 mod geo;
+// Stills as runs: TIFF/PNG/R-JPEG sequences and real R-JPEGs (`orchard stitch PATH`).
+#[cfg(all(feature = "vision", feature = "camera"))]
+mod real_inputs;
 // Bad inputs (issue 16): exit codes, one-line messages, inputs never modified.
 mod bad_inputs;

@@ -10,6 +10,19 @@ pub enum Error {
     /// file, no decodable frame, a frame size change, an encoder failure).
     #[error(transparent)]
     Video(#[from] orchard_video::Error),
+    /// A still (R-JPEG, TIFF, PNG) or a still spec could not be read (the
+    /// message names the file: truncated, not radiometric, a gap in a sequence, ...).
+    #[error(transparent)]
+    Camera(#[from] orchard_camera::Error),
+    /// The stills or frames of a run cannot be used together, or their
+    /// palette is unknown or not the one expected.
+    #[error("{}: {reason}", path.display())]
+    BadInput {
+        /// The file or spec.
+        path: std::path::PathBuf,
+        /// Why.
+        reason: String,
+    },
     /// The video cannot be stitched with the given settings.
     #[error("video {}: {reason}", path.display())]
     BadVideo {

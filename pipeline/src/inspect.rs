@@ -66,7 +66,8 @@ use crate::report::{
     RowImages, panorama_ref, report_csv, report_html_from_strips, row_dir_name, row_strips_html,
     write_atomic, write_row_images,
 };
-use crate::stitch::{Direction, StitchConfig, StitchResult, stitch_video};
+use crate::stitch::source::{Palette, RadiometryOptions};
+use crate::stitch::{Direction, SourceOptions, StitchConfig, StitchResult, Units, stitch_path};
 
 /// Settings of a flight inspection.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -251,6 +252,8 @@ struct Prepared {
     geometry: RowGeometry,
     warnings: Vec<String>,
     matches: Vec<RunMatch>,
+    /// The units of the row's panoramas (every run's).
+    units: Units,
 }
 
 /// What a video's stitch says about the camera and the way it was flown.
@@ -323,11 +326,21 @@ fn prepare_row(
         direction,
         ..cfg.stitch.clone()
     };
+    // A run is a video or stills (FORMATS.md 5.1); FLIR stills are converted
+    // at the row's standoff; the manifest's grey palette refuses colour input.
+    let source_opts = SourceOptions {
+        radiometry: RadiometryOptions {
+            object_distance_m: Some(row.standoff_ft * 0.3048),
+            ..RadiometryOptions::default()
+        },
+        expected_palette: Some(Palette::Grey),
+        check_video_palette: true,
+    };
     let stitch = |video: &Path, run: &'static str| {
         let path = Manifest::resolve(manifest_path, video);
         let task = progress.task(&format!("row {} {run}", row.id));
         let cb = |done: u64, total: u64| task.update(done, total);
-        stitch_video(&path, &stitch_cfg, &cb)
+        stitch_path(&path, &stitch_cfg, &source_opts, &cb)
             .map_err(|e| format!("{run} video {}: {e}", video.display()))
     };
     // The runs are stitched at the same time, each on its own thread: each
@@ -365,6 +378,13 @@ fn prepare_row(
     .map_err(|e| e.to_string())?;
     let base = base?;
     stitch_warnings(&mut warnings, "baseline", &base);
+    if base.units != insp.units {
+        return Err(format!(
+            "the baseline run is in {} and the inspection run in {}: the runs of a row must be the same kind of input",
+            base.units.name(),
+            insp.units.name()
+        ));
+    }
     // The clear run is optional: one that cannot be used leaves the row to
     // the no-clear method, said in view ("no clear run" leads the warning).
     let no_clear = |why: String| {
@@ -542,6 +562,7 @@ fn prepare_row(
         geometry,
         warnings,
         matches: std::mem::take(matches),
+        units: insp.units,
     })
 }
 
@@ -650,12 +671,16 @@ fn classify_measured(
             RowOutcome {
                 row: ReportRow {
                     id: row.id.clone(),
-                    panorama: Some(panorama_ref(
-                        &row.id,
-                        &img,
-                        prep.geometry.ft_per_px,
-                        prep.geometry.x0_px,
-                    )),
+                    panorama: Some({
+                        let mut p = panorama_ref(
+                            &row.id,
+                            &img,
+                            prep.geometry.ft_per_px,
+                            prep.geometry.x0_px,
+                        );
+                        p.units = Some(prep.units.name().into());
+                        p
+                    }),
                     emitters: c.emitters,
                     warnings,
                     verdict: c.verdict,
@@ -896,7 +921,6 @@ pub fn inspect_to_dir(
     write_atomic(&dir.join("report.csv"), report_csv(&report)?.as_bytes())?;
     let html = report_html_from_strips(&report, &strips)?;
     write_atomic(&dir.join("report.html"), html.as_bytes())?;
-    orchard_formats::faults::write_faults(dir, &report).map_err(Error::Format)?;
     staging.publish()?;
     Ok(report)
 }

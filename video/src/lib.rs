@@ -44,7 +44,9 @@ pub mod reader;
 pub mod writer;
 
 pub use error::{Error, ErrorKind};
-pub use reader::{FrameReader, GrayFrame, Luma, ReaderConfig, VideoInfo, count_frames};
+pub use reader::{
+    FrameReader, GrayFrame, Luma, ReaderConfig, RgbFrame, VideoInfo, count_frames, first_frame_rgb,
+};
 pub use writer::{DEFAULT_CRF, DEFAULT_FPS, FrameKind, MAX_CRF, Mp4Writer, WriterConfig};
 
 static FFMPEG_INIT: Once = Once::new();

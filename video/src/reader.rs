@@ -442,6 +442,64 @@ impl FrameReader {
     /// # Errors
     /// As [`next_frame`](Self::next_frame).
     pub fn next_frame_into(&mut self, frame: &mut GrayFrame) -> Result<bool, Error> {
+        if !self.next_decoded()? {
+            return Ok(false);
+        }
+        self.convert(frame)?;
+        Ok(true)
+    }
+
+    /// Decodes the next frame in colour (RGB, 8 bits per channel, converted
+    /// by swscale from the stream's pixel format), or `Ok(None)` at the end.
+    /// For palette checks: a grey video gives R = G = B.
+    ///
+    /// # Errors
+    /// As [`next_frame`](Self::next_frame); [`ErrorKind::Decoder`] when the
+    /// frame cannot be converted to RGB.
+    pub fn next_rgb_frame(&mut self) -> Result<Option<RgbFrame>, Error> {
+        if !self.next_decoded()? {
+            return Ok(None);
+        }
+        let (w, h) = (
+            self.decoded.width() as usize,
+            self.decoded.height() as usize,
+        );
+        self.check_size(w, h)?;
+        let format = self.decoded.format();
+        let convert_err = |e: ffmpeg::Error| {
+            Error::new(
+                &self.path,
+                ErrorKind::Decoder {
+                    reason: format!("cannot convert {format:?} to RGB: {e}"),
+                },
+            )
+        };
+        let mut scaler = scaling::Context::get(
+            format,
+            w as u32,
+            h as u32,
+            Pixel::RGB24,
+            w as u32,
+            h as u32,
+            scaling::Flags::BILINEAR,
+        )
+        .map_err(convert_err)?;
+        let mut rgb = ffmpeg::frame::Video::empty();
+        scaler.run(&self.decoded, &mut rgb).map_err(convert_err)?;
+        let mut data = vec![0u8; w * h * 3];
+        copy_plane(&rgb, 0, w * 3, h, &mut data);
+        let (index, t_s) = self.stamp();
+        Ok(Some(RgbFrame {
+            index,
+            t_s,
+            width: w,
+            height: h,
+            data,
+        }))
+    }
+
+    /// Runs the decoder until it gives a frame (in `self.decoded`); `false` at the end.
+    fn next_decoded(&mut self) -> Result<bool, Error> {
         if self.finished {
             return Ok(false);
         }
@@ -450,7 +508,6 @@ impl FrameReader {
             match self.decoder.receive_frame(&mut self.decoded) {
                 Ok(()) => {
                     self.consecutive_errors = 0;
-                    self.convert(frame)?;
                     return Ok(true);
                 }
                 Err(ffmpeg::Error::Eof) => {
@@ -579,16 +636,7 @@ impl FrameReader {
             self.decoded.width() as usize,
             self.decoded.height() as usize,
         );
-        if w != self.width || h != self.height {
-            return Err(Error::new(
-                &self.path,
-                ErrorKind::FrameSizeChanged {
-                    index: self.next_index,
-                    expected: [self.width, self.height],
-                    found: [w, h],
-                },
-            ));
-        }
+        self.check_size(w, h)?;
         out.width = w;
         out.height = h;
         out.data.resize(w * h, 0);
@@ -630,9 +678,30 @@ impl FrameReader {
             }
             copy_plane(&grey, 0, w, h, &mut out.data);
         }
+        (out.index, out.t_s) = self.stamp();
+        Ok(())
+    }
+
+    /// The frame-size check of every decoded frame.
+    fn check_size(&self, w: usize, h: usize) -> Result<(), Error> {
+        if w != self.width || h != self.height {
+            return Err(Error::new(
+                &self.path,
+                ErrorKind::FrameSizeChanged {
+                    index: self.next_index,
+                    expected: [self.width, self.height],
+                    found: [w, h],
+                },
+            ));
+        }
+        Ok(())
+    }
+
+    /// Index and presentation time of the decoded frame; counts it.
+    fn stamp(&mut self) -> (usize, f64) {
         let pts = self.decoded.timestamp().or(self.decoded.pts());
-        out.index = self.next_index;
-        out.t_s = match (pts, self.time_base_s > 0.0) {
+        let index = self.next_index;
+        let t_s = match (pts, self.time_base_s > 0.0) {
             (Some(p), true) => {
                 let first = *self.first_pts.get_or_insert(p);
                 (p - first) as f64 * self.time_base_s
@@ -641,7 +710,40 @@ impl FrameReader {
             _ => 0.0,
         };
         self.next_index += 1;
-        Ok(())
+        (index, t_s)
+    }
+}
+
+/// One decoded frame in colour, from [`FrameReader::next_rgb_frame`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RgbFrame {
+    /// 0-based index among the decoded frames.
+    pub index: usize,
+    /// Presentation time since the first frame, seconds.
+    pub t_s: f64,
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Row-major interleaved RGB, `width * height * 3` bytes, no padding.
+    pub data: Vec<u8>,
+}
+
+/// The first frame of the video at `path` in colour (for a palette check).
+///
+/// # Errors
+/// As [`FrameReader::open`] and [`FrameReader::next_rgb_frame`];
+/// [`ErrorKind::NoFrames`] when the stream holds no decodable frame.
+pub fn first_frame_rgb(path: impl AsRef<Path>) -> Result<RgbFrame, Error> {
+    let mut reader = FrameReader::open(path)?;
+    match reader.next_rgb_frame()? {
+        Some(f) => Ok(f),
+        None => Err(Error::new(
+            &reader.path,
+            ErrorKind::NoFrames {
+                reason: "the stream ended before the first frame".into(),
+            },
+        )),
     }
 }
 

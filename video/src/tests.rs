@@ -166,6 +166,54 @@ fn rgb_frames_follow_bt601_luma() -> TestResult {
     Ok(())
 }
 
+/// Colour frames come back in colour (flat frames, so yuv420p's halved
+/// chroma loses nothing but the encoder's rounding), and a grey video as R = G = B.
+#[test]
+fn rgb_frames_come_back_in_colour() -> TestResult {
+    let dir = tempfile::tempdir()?;
+    let path = dir.path().join("rgb.mp4");
+    let colours = [[255u8, 0, 0], [0, 255, 0], [0, 0, 255], [200, 120, 40]];
+    let mut w = Mp4Writer::create_with_crf(&path, 32, 16, FrameKind::Rgb, 0)?;
+    for c in colours {
+        let rgb: Vec<u8> = std::iter::repeat_n(c, 32 * 16).flatten().collect();
+        w.push(&rgb)?;
+    }
+    w.finish()?;
+    let first = first_frame_rgb(&path)?;
+    assert_eq!((first.index, first.width, first.height), (0, 32, 16));
+    let mut r = FrameReader::open(&path)?;
+    for c in colours {
+        let f = r.next_rgb_frame()?.ok_or("frame missing")?;
+        assert_eq!(f.data.len(), 32 * 16 * 3);
+        for (ch, &want) in c.iter().enumerate() {
+            let mean = f
+                .data
+                .iter()
+                .skip(ch)
+                .step_by(3)
+                .map(|&v| f64::from(v))
+                .sum::<f64>()
+                / (32.0 * 16.0);
+            assert!(
+                (mean - f64::from(want)).abs() < 12.0,
+                "{c:?}: channel {ch} {mean}"
+            );
+        }
+    }
+    assert!(r.next_rgb_frame()?.is_none());
+    let grey = dir.path().join("grey.mp4");
+    write_pattern(&grey, FrameKind::Grey, 2)?;
+    let g = first_frame_rgb(&grey)?;
+    let spread = g
+        .data
+        .chunks_exact(3)
+        .map(|p| p.iter().max().unwrap_or(&0) - p.iter().min().unwrap_or(&0))
+        .max()
+        .unwrap_or(0);
+    assert!(spread <= 2, "a grey video has no colour (spread {spread})");
+    Ok(())
+}
+
 #[test]
 fn the_same_frames_give_the_same_bytes() -> TestResult {
     // The golden tests pin rendered videos: the writer must be deterministic.

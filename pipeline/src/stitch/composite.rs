@@ -3,8 +3,9 @@
 
 use rayon::prelude::*;
 
+use super::decode::unclipped;
 use crate::panorama::Panorama;
-use crate::preprocess::{GreyMap, unclipped};
+use crate::preprocess::GreyMap;
 
 /// Where a frame sits in the (unmirrored) panorama: rotated by `theta` about
 /// its centre `c0`, the centre placed at `centre`:
@@ -117,8 +118,8 @@ impl FramePose {
 
 /// One frame to composite.
 pub struct Placed<'a> {
-    /// Grey pixels, `w x h`.
-    pub data: &'a [u8],
+    /// Pixels in the working grey scale, `w x h`.
+    pub data: &'a [f32],
     /// Where the frame sits in the (unmirrored) panorama.
     pub pose: FramePose,
     /// Grey map to the panorama's units (applied after the pattern is removed).
@@ -137,13 +138,13 @@ const STRIP_PX: usize = 128;
 /// where nothing else covers the panorama.
 const MIN_FEATHER_WEIGHT: f64 = 1e-3;
 
-/// Bilinear sample of an 8-bit image; `None` outside or when the nearest pixel is clipped.
+/// Bilinear sample of a working-scale image; `None` outside or when the nearest pixel is clipped.
 ///
 /// Hand-written, as is the compositing: imageproc's `interpolate_bilinear`
 /// and `warp` know no clipped-pixel mask, no feather weights and take f32
 /// coordinates.
 #[inline]
-pub fn sample_u8(data: &[u8], w: usize, h: usize, x: f64, y: f64) -> Option<f64> {
+pub fn sample_grey(data: &[f32], w: usize, h: usize, x: f64, y: f64) -> Option<f64> {
     if !(x >= 0.0 && y >= 0.0 && x <= (w - 1) as f64 && y <= (h - 1) as f64) {
         return None;
     }
@@ -154,7 +155,7 @@ pub fn sample_u8(data: &[u8], w: usize, h: usize, x: f64, y: f64) -> Option<f64>
     if !unclipped(near) {
         return None;
     }
-    let p = |xx: usize, yy: usize| data[yy * w + xx] as f64;
+    let p = |xx: usize, yy: usize| f64::from(data[yy * w + xx]);
     Some(
         (p(x0, y0) * (1.0 - fx) + p(x1, y0) * fx) * (1.0 - fy)
             + (p(x0, y1) * (1.0 - fx) + p(x1, y1) * fx) * fy,
@@ -212,7 +213,7 @@ pub fn composite(
                         let (px, py) = (fx, fy);
                         fx += c;
                         fy -= s;
-                        let Some(v) = sample_u8(f.data, w, h, px, py) else {
+                        let Some(v) = sample_grey(f.data, w, h, px, py) else {
                             continue;
                         };
                         let pat = sample_f32(f.pattern_grey, w, h, px, py);

@@ -6,9 +6,9 @@
 use rayon::prelude::*;
 
 use super::composite::{self, FramePose};
-use super::decode::Decoded;
+use super::decode::{Decoded, unclipped};
 use super::poses::Poses;
-use crate::preprocess::{FlatField, GreyMap, fit_grey_map, unclipped};
+use crate::preprocess::{FlatField, GreyMap, fit_grey_map};
 
 /// Runs longer than this many frame widths use the along-row flat field for
 /// compositing (enough scene has slid by for it to average out along x).
@@ -109,9 +109,9 @@ fn grey_maps(
                         continue;
                     }
                     let [xa, ya] = b_to_a.apply(x as f64, y as f64);
-                    if let Some(va) = composite::sample_u8(fa, w, h, xa, ya) {
+                    if let Some(va) = composite::sample_grey(fa, w, h, xa, ya) {
                         let pa = composite::sample_f32(pattern, w, h, xa, ya) as f32;
-                        from.push(vb as f32 - pattern[y * w + x]);
+                        from.push(vb - pattern[y * w + x]);
                         to.push(va as f32 - pa);
                     }
                 }

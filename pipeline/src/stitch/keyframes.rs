@@ -4,9 +4,8 @@
 
 use rayon::prelude::*;
 
-use super::decode::Decoded;
+use super::decode::{Decoded, centred};
 use super::motion::ChainedPlacement;
-use crate::preprocess::centred;
 
 /// The keyframes of a run, in frame order.
 pub(super) struct Keyframes {
@@ -55,7 +54,7 @@ impl Keyframes {
 }
 
 /// Full-resolution centred frame minus the fine flat field.
-fn prep_full(data: &[u8], flat: &[f32]) -> Vec<f32> {
+fn prep_full(data: &[f32], flat: &[f32]) -> Vec<f32> {
     let mut s = centred(data);
     for (v, f) in s.iter_mut().zip(flat) {
         *v -= f;

@@ -1,7 +1,13 @@
-//! Thermal row stitching: one video of a row in, one float panorama and the
-//! transform of every frame out.
+//! Thermal row stitching: one video (or run of stills) of a row in, one float
+//! panorama and the transform of every frame out.
 //!
 //! # Method
+//! 0. **Frame source** ([`source`]): a video, a folder, glob or numbered
+//!    sequence of stills, or one still ([`stitch_path`] dispatches). Frames
+//!    come in float in a working grey scale; radiometric stills (FLIR in
+//!    deg F, DJI and 16-bit files in raw counts) are mapped onto it by one
+//!    affine map per run and the panorama is mapped back: it is in the
+//!    input's [`Units`] ([`StitchResult::units`]).
 //! 1. **Streaming decode** ([`crate::video::FrameReader`]). Every 2nd frame
 //!    (and the last) is kept as a small box-downsampled copy (about 112 px
 //!    wide); every `candidate_every`-th frame is also kept at full resolution
@@ -39,7 +45,8 @@
 //! 6. **Gain compensation**: the AGC is modelled as an affine grey-level
 //!    change between overlapping frames, fitted on their overlap without
 //!    clipped pixels, chained from the first frame (the panorama's units are
-//!    the first frame's grey levels).
+//!    the first frame's grey levels). Radiometric input has no AGC: its
+//!    values are absolute, and every frame keeps the identity map.
 //! 7. **Compositing** from a subset of frames (one every `composite_step_frac`
 //!    of the width), each rotated about its centre: feathered weighted mean,
 //!    after removing the along-row fixed pattern
@@ -73,11 +80,12 @@ mod links;
 mod motion;
 mod poses;
 mod result;
+pub mod source;
 
 use std::path::Path;
 
 use crate::Error;
-use crate::video::FrameReader;
+use crate::preprocess::GreyMap;
 pub use config::{Direction, StitchConfig};
 use decode::{Decoded, decode};
 use gain::Composited;
@@ -88,6 +96,8 @@ use links::MeasuredLinks;
 use motion::chained_placement;
 use poses::{KeyPoses, Poses};
 pub use result::{FrameTransform, StitchResult};
+use source::{FrameSource, WorkingScale};
+pub use source::{SourceOptions, Units, is_stills};
 
 /// Progress callback: `(frames_done, frames_total)`; `frames_total` is 0 when the
 /// container does not announce its frame count. Any `Fn(u64, u64) + Sync`
@@ -122,7 +132,52 @@ pub fn stitch_video(
 ) -> Result<StitchResult, Error> {
     config.validate()?;
     let path = path.as_ref();
-    let mut reader = FrameReader::open(path)?;
+    let mut reader = FrameSource::open(path, &SourceOptions::default())?;
+    stitch_source(&mut reader, config, progress)
+}
+
+/// Stitches one run given as a video, a folder of stills, a glob in quotes
+/// (`"A/*.jpg"`), a numbered sequence (`A/f%04d.tiff`) or one still
+/// (FORMATS.md section 5.1; [`source`] says how each is read).
+///
+/// # Arguments
+/// * `path` - the video or still spec.
+/// * `config` - stitcher settings.
+/// * `options` - radiometric parameters of the stills and the expected palette.
+/// * `progress` - called with `(frames read, frames announced)`.
+///
+/// # Errors
+/// As [`stitch_video`]; [`Error::Camera`] for a still spec that matches
+/// nothing, a sequence with a gap or a still that cannot be read (truncated,
+/// not radiometric and not a picture); [`Error::BadInput`] for stills that
+/// differ in size or unit, or a palette that is unknown or not the one expected.
+///
+/// # Example
+/// ```no_run
+/// use orchard_pipeline::stitch::{stitch_path, SourceOptions, StitchConfig, no_progress};
+/// let result = stitch_path("A-inspection/f%04d.tiff", &StitchConfig::default(), &SourceOptions::default(), &no_progress)?;
+/// println!("panorama in {}", result.units.name());
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn stitch_path(
+    path: impl AsRef<Path>,
+    config: &StitchConfig,
+    options: &SourceOptions,
+    progress: Progress<'_>,
+) -> Result<StitchResult, Error> {
+    config.validate()?;
+    let mut reader = FrameSource::open(path.as_ref(), options)?;
+    stitch_source(&mut reader, config, progress)
+}
+
+/// Stages 1-8 over an opened frame source.
+fn stitch_source(
+    reader: &mut FrameSource,
+    config: &StitchConfig,
+    progress: Progress<'_>,
+) -> Result<StitchResult, Error> {
+    let path = reader.path().to_path_buf();
+    let path = path.as_path();
     let (w, h) = (reader.width(), reader.height());
     if w < config.min_frame_px || h < config.min_frame_px {
         return Err(Error::BadVideo {
@@ -141,12 +196,22 @@ pub fn stitch_video(
             reason: format!("frames are {w}x{h}, expected {ew}x{eh}"),
         });
     }
-    let decoded = decode(&mut reader, config, progress)?;
-    let mut warnings: Vec<String> = reader.warnings().to_vec();
-    let mut result = stitch_decoded(path, &decoded, config, &mut warnings)?;
+    let decoded = decode(reader, config, progress)?;
+    let mut warnings: Vec<String> = reader.warnings();
+    let units = reader.units();
+    let mut result = stitch_decoded(path, &decoded, config, units, &mut warnings)?;
     result.fps = reader.fps();
     result.warnings = warnings;
+    result.units = units;
+    to_units(&mut result.panorama, reader.scale());
     Ok(result)
+}
+
+/// Maps a working-scale panorama back to the input's units.
+fn to_units(p: &mut crate::panorama::Panorama, scale: WorkingScale) {
+    for v in &mut p.data {
+        *v = scale.to_units(*v);
+    }
 }
 
 /// Stages 2-8 over the decoded frames (see the module docs).
@@ -154,6 +219,7 @@ fn stitch_decoded(
     path: &Path,
     d: &Decoded,
     config: &StitchConfig,
+    units: Units,
     warnings: &mut Vec<String>,
 ) -> Result<StitchResult, Error> {
     let chain = chained_placement(d, warnings)?;
@@ -175,14 +241,23 @@ fn stitch_decoded(
         warnings,
     );
     let poses = Poses::interpolate(&chain, &keys, &key_poses);
-    let comp = Composited::fit(
+    // Absolute units have no AGC: the gain fits are not made (nor warned about).
+    let mut gain_warnings = Vec::new();
+    let mut comp = Composited::fit(
         d,
         &poses,
         config.composite_step_frac,
         &flat,
         fine_pattern,
-        warnings,
+        if units.is_radiometric() {
+            &mut gain_warnings
+        } else {
+            warnings
+        },
     );
+    if units.is_radiometric() {
+        comp.greys.iter_mut().for_each(|g| *g = GreyMap::IDENTITY);
+    }
     let composited = comp.slots.len();
     let forward = config.direction == Direction::Forward;
     let layout = Layout::build(d, &poses, comp, &keys.frames, forward);
@@ -201,6 +276,7 @@ fn stitch_decoded(
         link_sources,
         link_rotations_deg,
         warnings: Vec::new(),
+        units,
     })
 }
 

@@ -5,10 +5,9 @@
 use orchard_common::stats::{Quantile, median};
 use rayon::prelude::*;
 
-use super::decode::Decoded;
+use super::decode::{Decoded, centred};
 use crate::Error;
 use crate::correlate::phase_shift;
-use crate::preprocess::centred;
 
 /// Minimum phase-correlation peak for a small-frame motion estimate (the
 /// response of a frame pair that shares no texture stays below it on the

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use super::links::LinkSources;
+use super::source::Units;
 use crate::Error;
 use crate::panorama::Panorama;
 
@@ -70,12 +71,17 @@ pub struct StitchResult {
     pub link_rotations_deg: Vec<(usize, usize, f64)>,
     /// Problems met (lost frames, rejected links, weak motion estimates).
     pub warnings: Vec<String>,
+    /// The units of the panorama's values (`frames.json` `"units"`).
+    pub units: Units,
 }
 
 impl StitchResult {
     /// Panorama x of the first frame's image centre (anchors [`crate::geometry::RowGeometry`]).
+    /// (the first frame placed, when interval shots left the first ones out).
     pub fn first_centre_x_px(&self) -> f64 {
-        self.frame_centre(0).map_or(0.0, |c| c[0])
+        (0..self.frames.len())
+            .find_map(|i| self.frame_centre(i))
+            .map_or(0.0, |c| c[0])
     }
 
     /// Panorama position of frame `index`'s image centre.
@@ -99,6 +105,7 @@ impl StitchResult {
             "mirrored": self.mirrored,
             "keyframes": self.keyframes,
             "link_sources": self.link_sources,
+            "units": self.units,
             "frames": self.frames,
             "warnings": self.warnings,
         })
