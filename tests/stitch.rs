@@ -148,3 +148,154 @@ fn truncated_video_stitches_up_to_the_damage_with_a_warning() {
     assert!(n > 50 && n < 240, "{n} frames");
     assert!(err.contains(&format!("{} frames lost", 240 - n)), "{err}");
 }
+
+/// Keeps every `every`-th frame of `video` and writes them at 1 fps to `out`
+/// (interval shots: one frame every `every / 30` s of a 30 fps pass); returns
+/// the kept frame indices.
+fn interval_sample(video: &Path, every: usize, out: &Path) -> Vec<usize> {
+    use orchard_pipeline::video::{FrameKind, FrameReader, Mp4Writer, WriterConfig};
+    let mut reader = FrameReader::open(video).expect("the rendered video opens");
+    let (w, h) = (reader.width() as u32, reader.height() as u32);
+    let cfg = WriterConfig {
+        kind: FrameKind::GreyFullRange,
+        fps: 1,
+        ..WriterConfig::default()
+    };
+    let mut writer = Mp4Writer::create_with(out, w, h, &cfg).expect("writer");
+    let mut kept = Vec::new();
+    while let Some(f) = reader.next_frame().expect("decodes") {
+        if f.index.is_multiple_of(every) {
+            writer.push(&f.data).expect("frame written");
+            kept.push(f.index);
+        }
+    }
+    writer.finish().expect("video finished");
+    kept
+}
+
+/// Along-row error (ft) and scale (against the standoff's) of a stitch's
+/// frame centres (`frames.json` in `out`) against the truth `row_ft` of the
+/// kept frames: one offset + scale fit, as for video.
+fn score_against_truth(out: &Path, row_ft: &[f64]) -> (f64, f64, usize) {
+    let frames: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("frames.json")).unwrap()).unwrap();
+    let (w, h) = (
+        frames["width"].as_f64().unwrap(),
+        frames["height"].as_f64().unwrap(),
+    );
+    let (cx, cy) = ((w - 1.0) / 2.0, (h - 1.0) / 2.0);
+    let list = frames["frames"].as_array().unwrap();
+    assert_eq!(list.len(), row_ft.len());
+    let (mut t, mut e) = (Vec::new(), Vec::new());
+    for (f, &ft) in list.iter().zip(row_ft) {
+        if let Some(m) = f["to_panorama"].as_array() {
+            let m: Vec<f64> = m.iter().map(|v| v.as_f64().unwrap()).collect();
+            t.push(ft);
+            e.push(m[0] * cx + m[1] * cy + m[2]);
+        }
+    }
+    let (px_per_ft, max_px) = orchard_datasets::synth::fit_offset_scale(&t, &e);
+    let want = 1.0 / frames["ft_per_px"].as_f64().unwrap();
+    (max_px / px_per_ft, px_per_ft / want, t.len())
+}
+
+/// Issue 13.3: rendered passes kept at 1 frame per 1 s and per 2 s (and a
+/// 6 ft/s pass at 1 frame per 2 s: 72 % of the frame width between frames)
+/// stitch within the video targets (max along-row error < 0.5 ft, scale
+/// within 1 %). Before interval shots were handled, the 2 s pass came out
+/// 414 px wide instead of ~1,150 px.
+#[test]
+fn interval_sampled_rendered_passes_meet_the_video_targets() {
+    let dir = tempfile::tempdir().unwrap();
+    for (speed, length, every_frames) in [("1.5", 48.0, [30, 60].as_slice()), ("6", 72.0, &[60])] {
+        let flight = dir.path().join(format!("flight-{speed}"));
+        util::render(
+            "hadar-hot",
+            43,
+            length,
+            &flight,
+            &["--no-clear", "--speed-ft-s", speed],
+        );
+        let truth: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(flight.join("truth.json")).unwrap())
+                .unwrap();
+        let truth_ft: Vec<f64> = truth["rows"][0]["runs"]["inspection"]["frames"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| f["row_ft"].as_f64().unwrap())
+            .collect();
+        for &every in every_frames {
+            let kept_video = dir.path().join(format!("kept-{speed}-{every}.mp4"));
+            let kept = interval_sample(&flight.join("A-inspection.mp4"), every, &kept_video);
+            let out = dir.path().join(format!("out-{speed}-{every}"));
+            util::run_ok(&[
+                "stitch",
+                kept_video.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--standoff-ft",
+                "20",
+                "--hfov-deg",
+                "45",
+            ]);
+            let row_ft: Vec<f64> = kept.iter().map(|&i| truth_ft[i]).collect();
+            let step_frac = (row_ft[1] - row_ft[0]).abs() / (336.0 * 0.049_311);
+            let (max_ft, scale, placed) = score_against_truth(&out, &row_ft);
+            eprintln!(
+                "{speed} ft/s, 1 frame in {every}: {} frames {:.0} % of the width apart, {placed} placed, max along-row error {max_ft:.3} ft, scale {scale:.4}",
+                kept.len(),
+                100.0 * step_frac
+            );
+            assert_eq!(placed, kept.len(), "every frame placed");
+            assert!(max_ft < 0.5, "max along-row error {max_ft} ft");
+            assert!((scale - 1.0).abs() < 0.01, "scale {scale}");
+        }
+    }
+}
+
+/// Frames that share nothing are refused with a one-line error naming the
+/// file and exit 1, not written as a collapsed panorama.
+#[test]
+fn frames_that_cannot_be_chained_exit_1_naming_the_file() {
+    use orchard_pipeline::video::{FrameKind, Mp4Writer, WriterConfig};
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("unrelated.mp4");
+    let (w, h) = (336usize, 256usize);
+    let cfg = WriterConfig {
+        kind: FrameKind::GreyFullRange,
+        fps: 1,
+        ..WriterConfig::default()
+    };
+    let mut writer = Mp4Writer::create_with(&video, w as u32, h as u32, &cfg).unwrap();
+    // Independent blocky noise per frame (an xorshift generator).
+    let mut s = 0x9e37_79b9_7f4a_7c15u64;
+    for _ in 0..6 {
+        let cells: Vec<u8> = (0..(w / 8) * (h / 8))
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s >> 56) as u8
+            })
+            .collect();
+        let frame: Vec<u8> = (0..w * h)
+            .map(|i| cells[(i / w / 8) * (w / 8) + (i % w) / 8])
+            .collect();
+        writer.push(&frame).unwrap();
+    }
+    writer.finish().unwrap();
+    let out = dir.path().join("out");
+    let o = util::run(&[
+        "stitch",
+        video.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    assert!(err.contains("unrelated.mp4"), "{err}");
+    assert!(err.contains("cannot be chained"), "{err}");
+    assert!(!out.join("panorama.png").exists(), "no panorama written");
+}

@@ -19,15 +19,21 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+#[cfg(feature = "opencv-stitcher")]
 use opencv::core::{Mat, Vector};
+#[cfg(feature = "opencv-stitcher")]
 use opencv::prelude::*;
+#[cfg(feature = "opencv-stitcher")]
 use opencv::{imgproc, stitching};
 use orchard_datasets::synth::{Scene, SweepConfig, fit_offset_scale, sweep_video};
 use orchard_pipeline::stitch::{StitchConfig, StitchResult, no_progress, stitch_video};
-use orchard_pipeline::video::{FrameReader, count_frames};
+#[cfg(feature = "opencv-stitcher")]
+use orchard_pipeline::video::FrameReader;
+use orchard_pipeline::video::count_frames;
 
 type BoxResult<T> = Result<T, Box<dyn std::error::Error>>;
 /// OpenCV Stitcher outcome: seconds, status, and (keyframe, panorama x) of each placed frame.
+#[cfg(feature = "opencv-stitcher")]
 type ScansOutcome = (f64, String, Vec<(usize, f64)>);
 
 /// Frames of the built-in sweep (a 300 ft row at 1.5 ft/s and 30 fps).
@@ -35,6 +41,7 @@ const SWEEP_FRAMES: usize = 6000;
 /// Timed repetitions; the minimum is reported.
 const REPEATS: usize = 3;
 /// At most this many keyframes go to OpenCV's Stitcher (its pairwise matching is quadratic).
+#[cfg(feature = "opencv-stitcher")]
 const DEFAULT_CV_MAX_KEYFRAMES: usize = 80;
 
 /// Truth: the x of each frame's reference point along the row, in one unit per frame.
@@ -95,6 +102,7 @@ fn centre_x(res: &StitchResult, i: usize) -> f64 {
     sign * res.frame_centre(i).map_or(f64::NAN, |c| c[0])
 }
 
+#[cfg(feature = "opencv-stitcher")]
 fn opencv_scans(
     video: &Path,
     keys: &[usize],
@@ -166,10 +174,6 @@ fn main() -> BoxResult<()> {
         }
         None => builtin_video(&target.join("bench-data"))?,
     };
-    let cv_max: usize = std::env::var("ORCHARD_BENCH_CV_MAX")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(DEFAULT_CV_MAX_KEYFRAMES);
     // ORCHARD_BENCH_FEATURES=1 measures the opt-in feature links.
     let config = StitchConfig {
         feature_links: std::env::var("ORCHARD_BENCH_FEATURES").is_ok_and(|v| v == "1"),
@@ -221,6 +225,26 @@ fn main() -> BoxResult<()> {
             "orchard drift vs truth, all frames: max {max:.3} truth units after offset+scale fit (scale {scale:.5} px per unit)"
         );
     }
+    #[cfg(feature = "opencv-stitcher")]
+    opencv_comparison(&video, &res, stitch_s, &truth)?;
+    #[cfg(not(feature = "opencv-stitcher"))]
+    println!("OpenCV Stitcher comparison skipped (build with --features opencv-stitcher)");
+    Ok(())
+}
+
+/// OpenCV's `Stitcher` (SCANS) on our keyframes: time, status and drift
+/// against the truth, next to ours on the same frame span.
+#[cfg(feature = "opencv-stitcher")]
+fn opencv_comparison(
+    video: &Path,
+    res: &StitchResult,
+    stitch_s: f64,
+    truth: &[f64],
+) -> BoxResult<()> {
+    let cv_max: usize = std::env::var("ORCHARD_BENCH_CV_MAX")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(DEFAULT_CV_MAX_KEYFRAMES);
     let keys: Vec<usize> = res
         .frames
         .iter()
@@ -229,14 +253,14 @@ fn main() -> BoxResult<()> {
         .take(cv_max)
         .collect();
     let (mut cv_s, mut status, mut cv_centres) =
-        opencv_scans(&video, &keys, res.width, res.height, false)?;
+        opencv_scans(video, &keys, res.width, res.height, false)?;
     println!(
         "OpenCV Stitcher SCANS on {} raw keyframes: {cv_s:.3} s, status {status}, {} placed",
         keys.len(),
         cv_centres.len()
     );
     if cv_centres.is_empty() {
-        (cv_s, status, cv_centres) = opencv_scans(&video, &keys, res.width, res.height, true)?;
+        (cv_s, status, cv_centres) = opencv_scans(video, &keys, res.width, res.height, true)?;
         println!(
             "OpenCV Stitcher SCANS on {} CLAHE-stretched keyframes: {cv_s:.3} s, status {status}, {} placed",
             keys.len(),
@@ -254,7 +278,7 @@ fn main() -> BoxResult<()> {
         let t: Vec<f64> = cv_centres.iter().map(|(i, _)| truth[*i]).collect();
         let e: Vec<f64> = cv_centres.iter().map(|(_, x)| *x).collect();
         let (scale, max) = drift(&t, &e);
-        let ours_e: Vec<f64> = cv_centres.iter().map(|(i, _)| centre_x(&res, *i)).collect();
+        let ours_e: Vec<f64> = cv_centres.iter().map(|(i, _)| centre_x(res, *i)).collect();
         let (oscale, omax) = drift(&t, &ours_e);
         println!(
             "drift on those keyframes: OpenCV max {max:.3} (scale {scale:.5}), orchard max {omax:.3} (scale {oscale:.5}) truth units"

@@ -10,6 +10,11 @@ const MIN_MOTION_WIDTH_PX: usize = 16;
 /// width: beyond half a width, consecutive frames may not overlap enough for
 /// a link (the link overlap needs `links::MIN_LINK_OVERLAP_FRAC`).
 const MAX_SPACING_FRAC: f64 = 0.5;
+/// Runs below this frame rate (and stills, which have none) are interval
+/// shots: every frame is kept at full resolution and registered to the next
+/// without a motion prior ([`super::interval`]). Thermal video runs at 8.6 Hz
+/// and more; interval shooting at 1 frame every 0.5-3 s.
+pub(super) const INTERVAL_MAX_FPS: f64 = 5.0;
 
 /// Settings of [`stitch_video`](super::stitch_video).
 #[derive(Debug, Clone, PartialEq)]
@@ -63,6 +68,17 @@ impl Default for StitchConfig {
 }
 
 impl StitchConfig {
+    /// Every how many frames the decode keeps one at full resolution for a
+    /// run at `fps` frames per second: `candidate_every`, or 1 for interval
+    /// shots (below [`INTERVAL_MAX_FPS`], or no frame rate: stills).
+    pub(super) fn full_frame_stride(&self, fps: f64) -> usize {
+        if fps > 0.0 && fps >= INTERVAL_MAX_FPS {
+            self.candidate_every
+        } else {
+            1
+        }
+    }
+
     /// Checks the settings.
     ///
     /// # Errors

@@ -44,7 +44,10 @@ impl Composited {
         // A long run averages the scene out along x, so the along-row pattern
         // (fixed pattern + vignetting) is clean; a short one still holds scene
         // structure there, and only the fine pattern can be trusted.
-        let pattern = if poses.travel_x_px() >= LONG_RUN_WIDTHS * d.w as f64 {
+        // Interval shots that barely moved: the "pattern" is the scene.
+        let pattern = if !poses.pattern_usable {
+            vec![0.0; fine_pattern.len()]
+        } else if poses.travel_x_px() >= LONG_RUN_WIDTHS * d.w as f64 {
             flat.along_row_pattern()
         } else {
             fine_pattern
@@ -64,13 +67,18 @@ fn select(d: &Decoded, poses: &Poses, step_frac: f64) -> Vec<usize> {
     let comp_step = step_frac * d.w as f64;
     let pos = &poses.pos;
     let mut comp: Vec<usize> = Vec::new();
+    // Only frames of the chain (interval shots may leave some out).
+    let last_placed = d.full.iter().rposition(|(i, _)| poses.placed[*i]);
     for (k, (i, _)) in d.full.iter().enumerate() {
+        if !poses.placed[*i] {
+            continue;
+        }
         let take = match comp.last() {
             None => true,
             Some(&l) => {
                 let j = d.full[l].0;
                 (pos[*i][0] - pos[j][0]).hypot(pos[*i][1] - pos[j][1]) >= comp_step
-                    || k + 1 == d.full.len()
+                    || Some(k) == last_placed
             }
         };
         if take {

@@ -13,6 +13,8 @@ pub(super) struct Keyframes {
     pub(super) frames: Vec<usize>,
     /// Each keyframe centred and without the fine flat field.
     pub(super) prepped: Vec<Vec<f32>>,
+    /// Frame width and height, pixels.
+    pub(super) frame_size: [usize; 2],
 }
 
 impl Keyframes {
@@ -27,24 +29,40 @@ impl Keyframes {
         fine_flat: &[f32],
     ) -> Self {
         let step = step_frac * d.w as f64;
+        // Only frames of the chain (interval shots may leave some out).
+        let last_placed = d.full.iter().rposition(|(i, _)| chain.placed[*i]);
         let mut slots: Vec<usize> = Vec::new();
         for (k, (i, _)) in d.full.iter().enumerate() {
+            if !chain.placed[*i] {
+                continue;
+            }
             match slots.last() {
                 None => slots.push(k),
                 Some(&last) => {
                     let j = d.full[last].0;
-                    if chain.distance(j, *i) >= step || k + 1 == d.full.len() {
+                    if chain.distance(j, *i) >= step || Some(k) == last_placed {
                         slots.push(k);
                     }
                 }
             }
         }
         let frames = slots.iter().map(|&k| d.full[k].0).collect();
+        // A pattern estimated from frames that barely moved is the scene itself.
+        let none = vec![0.0f32; fine_flat.len()];
+        let flat = if chain.pattern_usable(d.w, d.h) {
+            fine_flat
+        } else {
+            &none
+        };
         let prepped = slots
             .par_iter()
-            .map(|&k| prep_full(&d.full[k].1, fine_flat))
+            .map(|&k| prep_full(&d.full[k].1, flat))
             .collect();
-        Self { frames, prepped }
+        Self {
+            frames,
+            prepped,
+            frame_size: [d.w, d.h],
+        }
     }
 
     /// Number of keyframes.

@@ -42,7 +42,8 @@ impl Layout {
             .collect();
         let (mut xmin, mut ymin) = (f64::INFINITY, f64::INFINITY);
         let (mut xmax, mut ymax) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for p in &frame_poses {
+        let placed = frame_poses.iter().zip(&poses.placed).filter(|(_, p)| **p);
+        for (p, _) in placed {
             for (x, y) in [
                 (0.0, 0.0),
                 (w as f64 - 1.0, 0.0),
@@ -102,7 +103,7 @@ impl Layout {
                     index: i,
                     t_s: d.times[i],
                     keyframe: is_key.contains(&i),
-                    to_panorama: Some(hmat),
+                    to_panorama: poses.placed[i].then_some(hmat),
                 }
             })
             .collect();

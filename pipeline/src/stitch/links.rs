@@ -9,7 +9,7 @@ use serde::Serialize;
 use super::config::StitchConfig;
 use super::keyframes::Keyframes;
 use super::motion::ChainedPlacement;
-use super::{features, graph};
+use super::{features, graph, interval};
 use crate::Error;
 use crate::correlate::{Shift, phase_shift};
 
@@ -33,6 +33,9 @@ const FEATURE_PHASE_AGREE_PX: f64 = 2.0;
 const STRONG_FEATURE_INLIERS: usize = 40;
 /// A phase-correlation peak at least this strong is kept over disagreeing features.
 const STRONG_PHASE_RESPONSE: f64 = 0.15;
+/// A keyframe gap without a measured link is refused when more than this
+/// share of its frame-to-frame motion estimates were weak.
+const MAX_GUESSED_SHARE: f64 = 0.5;
 /// Inliers giving a feature link full weight in the graph.
 pub(super) const FULL_WEIGHT_INLIERS: f64 = 100.0;
 /// Graph weights of the measured links lie in this range (the weight is the
@@ -124,10 +127,64 @@ impl MeasuredLinks {
             .map(|&(a, b)| {
                 let pred = chain.delta(keys.frames[a], keys.frames[b]);
                 let fb = (&feats[a], &feats[b]);
-                measure_pair(&keys.prepped[a], &keys.prepped[b], fb, (a, b), w, h, pred)
+                let overlap = chain.interval.then_some(interval::MIN_OVERLAP_SIDE_FRAC);
+                let (pa, pb) = (&keys.prepped[a], &keys.prepped[b]);
+                measure_pair(pa, pb, fb, (a, b), (w, h), pred, overlap)
             })
             .collect::<Result<_, _>>()?;
-        Ok(Self { pairs, links })
+        let measured = Self { pairs, links };
+        measured.check_chained(keys, chain)?;
+        Ok(measured)
+    }
+
+    /// Refuses a run whose keyframes cannot be chained: no keyframe link
+    /// measured at all, or a gap between
+    /// consecutive keyframes that no measured link spans, where the chained
+    /// motion is mostly a guess too (more than `MAX_GUESSED_SHARE` of its
+    /// frames had a weak motion estimate: unrelated frames, a scene cut, no
+    /// texture). Such a panorama would be placed by guesswork (collapsed, or
+    /// stretched), so it is not written.
+    ///
+    /// # Errors
+    /// [`Error::CannotChain`] naming the first such gap.
+    fn check_chained(&self, keys: &Keyframes, chain: &ChainedPlacement) -> Result<(), Error> {
+        // No keyframe link measured at all: nothing but guesswork places the run.
+        if keys.len() > 1 && self.links.iter().all(|m| m.link.is_none()) {
+            let last = keys.frames[keys.len() - 1];
+            return Err(Error::CannotChain {
+                path: chain.path.clone(),
+                from_frame: keys.frames[0],
+                to_frame: last,
+                reason: format!(
+                    "none of the {} keyframe links could be measured (unrelated frames, a scene cut or no texture); refusing to write a panorama placed by guesswork",
+                    self.pairs.len()
+                ),
+            });
+        }
+        for k in 1..keys.len() {
+            let spanned = self
+                .pairs
+                .iter()
+                .zip(&self.links)
+                .any(|(&(a, b), m)| m.link.is_some() && a < k && b >= k);
+            if spanned {
+                continue;
+            }
+            let (fa, fb) = (keys.frames[k - 1], keys.frames[k]);
+            let guessed = chain.weak[fa + 1..=fb].iter().filter(|w| **w).count();
+            if guessed as f64 > MAX_GUESSED_SHARE * (fb - fa) as f64 {
+                return Err(Error::CannotChain {
+                    path: chain.path.clone(),
+                    from_frame: fa,
+                    to_frame: fb,
+                    reason: format!(
+                        "no keyframe link between them and {guessed} of their {} frame-to-frame motion estimates are weak (unrelated frames, a scene cut or no texture); refusing to write a panorama placed by guesswork",
+                        fb - fa
+                    ),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// How the links were measured (before the graph's outlier rejection).
@@ -182,12 +239,12 @@ fn measure_pair(
     pb: &[f32],
     feats: (&Option<features::Features>, &Option<features::Features>),
     (a, b): (usize, usize),
-    w: usize,
-    h: usize,
+    (w, h): (usize, usize),
     pred: [f64; 2],
+    interval_overlap: Option<f64>,
 ) -> Result<MeasuredLink, Error> {
     let tol = LINK_TOLERANCE_PX + LINK_TOLERANCE_FRAC * pred[0].hypot(pred[1]);
-    let phase = measure_link(pa, pb, w, h, pred)?
+    let phase = measure_link(pa, pb, w, h, pred, interval_overlap)?
         .filter(|p| (p.delta[0] - pred[0]).hypot(p.delta[1] - pred[1]) <= tol);
     let feature = match feats {
         (Some(fa), Some(fb)) => features::match_pair(fa, fb, w, h, pred, tol)?,
@@ -277,7 +334,10 @@ pub(super) struct PhaseLink {
 /// Measures `pos[b] - pos[a]` (frame placement, full-res pixels) given the
 /// prediction, by phase correlation of the predicted overlap, and the relative
 /// rotation from the overlap's left/right and top/bottom halves. `None` when
-/// the overlap is too small or the peak is weak.
+/// the overlap is too small or the peak is weak. The overlap must keep
+/// `MIN_LINK_OVERLAP_FRAC` of the width and half the height (video: the row
+/// runs along x), or, with `interval_overlap`, that fraction of each side
+/// (interval shots: large motion along either axis).
 ///
 /// # Errors
 /// [`Error::OpenCv`] from the phase correlation.
@@ -287,13 +347,19 @@ pub(super) fn measure_link(
     w: usize,
     h: usize,
     pred: [f64; 2],
+    interval_overlap: Option<f64>,
 ) -> Result<Option<PhaseLink>, Error> {
     let (sx, sy) = (pred[0].round() as isize, pred[1].round() as isize);
     let ow = w as isize - sx.abs();
     let oh = h as isize - sy.abs();
-    if (ow as f64) < MIN_LINK_OVERLAP_FRAC * w as f64
-        || oh < (h as isize) / MIN_LINK_OVERLAP_HEIGHT_DIVISOR
-    {
+    let too_small = match interval_overlap {
+        None => {
+            (ow as f64) < MIN_LINK_OVERLAP_FRAC * w as f64
+                || oh < (h as isize) / MIN_LINK_OVERLAP_HEIGHT_DIVISOR
+        }
+        Some(frac) => (ow as f64) < frac * w as f64 || (oh as f64) < frac * h as f64,
+    };
+    if too_small || ow < 8 || oh < 8 {
         return Ok(None);
     }
     let (ow, oh) = (ow as usize, oh as usize);

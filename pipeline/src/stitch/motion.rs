@@ -1,11 +1,17 @@
 //! Stage 2, chained motion: every frame's placement from sub-pixel phase
 //! correlation of the small frames, measured against anchor frames so that
-//! the estimate errors do not add up frame by frame.
+//! the estimate errors do not add up frame by frame; for interval shots
+//! (every frame kept at full resolution, frames far apart in time), the
+//! large-motion registration of [`super::interval`] instead.
+
+use std::path::{Path, PathBuf};
 
 use orchard_common::stats::{Quantile, median};
 use rayon::prelude::*;
 
+use super::config::INTERVAL_MAX_FPS;
 use super::decode::{Decoded, centred};
+use super::interval;
 use crate::Error;
 use crate::correlate::phase_shift;
 
@@ -24,6 +30,9 @@ const ANCHOR_STEP_FRAC: f64 = 0.08;
 const ANCHOR_MAX_GAP: usize = 90;
 /// Largest plausible motion between a frame and its anchor, fraction of the width.
 const MAX_ANCHORED_STEP_FRAC: f64 = 0.3;
+/// Interval shots use the fixed pattern only when their chain spans at least
+/// this many frame widths (or heights).
+const PATTERN_MIN_TRAVEL_FRAMES: f64 = 2.0;
 /// Half window of the median that replaces a rejected motion estimate, frames.
 const MOTION_MEDIAN_HALF: usize = 7;
 
@@ -33,6 +42,15 @@ const MOTION_MEDIAN_HALF: usize = 7;
 pub(super) struct ChainedPlacement {
     /// One position per decoded frame, full-resolution pixels.
     pub(super) pos: Vec<[f64; 2]>,
+    /// Per frame: its motion estimate was weak and filled in (video path).
+    pub(super) weak: Vec<bool>,
+    /// Per frame: it belongs to the run's chain (interval shots may leave
+    /// out frames that overlap none of the others; video frames are all placed).
+    pub(super) placed: Vec<bool>,
+    /// Whether the run was chained as interval shots.
+    pub(super) interval: bool,
+    /// The run's file (for errors).
+    pub(super) path: PathBuf,
 }
 
 impl ChainedPlacement {
@@ -42,6 +60,28 @@ impl ChainedPlacement {
         [q[0] - p[0], q[1] - p[1]]
     }
 
+    /// Whether a fixed pattern estimated from the run's frames holds no
+    /// scene: always for video (long enough runs, the path it was tuned on);
+    /// for interval shots only when the chain spans at least
+    /// [`PATTERN_MIN_TRAVEL_FRAMES`] frame widths or heights (a few stills
+    /// that barely moved average to the scene itself, and removing that
+    /// "pattern" would remove the scene).
+    pub(super) fn pattern_usable(&self, w: usize, h: usize) -> bool {
+        if !self.interval {
+            return true;
+        }
+        let placed = || self.pos.iter().zip(&self.placed).filter(|(_, p)| **p);
+        let span = |axis: usize| {
+            let lo = placed().map(|(p, _)| p[axis]).fold(f64::INFINITY, f64::min);
+            let hi = placed()
+                .map(|(p, _)| p[axis])
+                .fold(f64::NEG_INFINITY, f64::max);
+            hi - lo
+        };
+        span(0) >= PATTERN_MIN_TRAVEL_FRAMES * w as f64
+            || span(1) >= PATTERN_MIN_TRAVEL_FRAMES * h as f64
+    }
+
     /// The chained distance between frames `a` and `b`, pixels.
     pub(super) fn distance(&self, a: usize, b: usize) -> f64 {
         let d = self.delta(a, b);
@@ -49,25 +89,58 @@ impl ChainedPlacement {
     }
 }
 
-/// The chained placement of every decoded frame (see [`chained_motion`]).
+/// Whether `d` holds interval shots: every frame at full resolution (the
+/// decode keeps them all below [`INTERVAL_MAX_FPS`]) and a median frame
+/// interval of at least `1 / INTERVAL_MAX_FPS` seconds.
+pub(super) fn is_interval(d: &Decoded) -> bool {
+    let n = d.frame_count();
+    if n < 2 || d.full.len() != n {
+        return false;
+    }
+    let mut dt: Vec<f64> = d.times.windows(2).map(|t| t[1] - t[0]).collect();
+    median(&mut dt, Quantile::NearestRank).is_some_and(|m| m >= 1.0 / INTERVAL_MAX_FPS)
+}
+
+/// The chained placement of every decoded frame of the run at `path` (see
+/// [`chained_motion`], or [`interval::chain_frames`] for interval shots).
 ///
 /// # Errors
-/// [`Error::OpenCv`] from the phase correlation.
+/// [`Error::OpenCv`] from the phase correlation; [`Error::CannotChain`] when
+/// interval shots cannot be chained.
 pub(super) fn chained_placement(
     d: &Decoded,
+    path: &Path,
     warnings: &mut Vec<String>,
 ) -> Result<ChainedPlacement, Error> {
-    let motion = chained_motion(d, warnings)?;
     let n = d.frame_count();
+    if is_interval(d) {
+        let frames: Vec<&[_]> = d.full.iter().map(|(_, f)| f.as_slice()).collect();
+        let chain = interval::chain_frames(&frames, d.w, d.h, path, warnings)?;
+        return Ok(ChainedPlacement {
+            pos: chain.pos,
+            weak: vec![false; n],
+            placed: chain.placed,
+            interval: true,
+            path: path.to_path_buf(),
+        });
+    }
+    let (motion, weak) = chained_motion(d, warnings)?;
     let mut pos = vec![[0.0f64; 2]; n];
     for i in 1..n {
         pos[i] = [pos[i - 1][0] - motion[i][0], pos[i - 1][1] - motion[i][1]];
     }
-    Ok(ChainedPlacement { pos })
+    Ok(ChainedPlacement {
+        pos,
+        weak,
+        placed: vec![true; n],
+        interval: false,
+        path: path.to_path_buf(),
+    })
 }
 
 /// Motion between consecutive small frames, in full-resolution pixels of
-/// content displacement (`d[i]`: content moves by `d[i]` from frame i-1 to i; `d[0] = 0`).
+/// content displacement (`d[i]`: content moves by `d[i]` from frame i-1 to i; `d[0] = 0`),
+/// and per frame whether its estimate was weak (filled in from the rough motion).
 ///
 /// Consecutive frames of a slow flight move by a third of a small-frame pixel,
 /// where phase correlation's sub-pixel estimate is biased toward zero; chained
@@ -76,7 +149,7 @@ pub(super) fn chained_placement(
 /// about `ANCHOR_STEP_FRAC` of the width apart, and every frame is measured
 /// against the anchor before it (each anchor against the previous anchor):
 /// the estimate errors no longer add up frame by frame.
-fn chained_motion(d: &Decoded, warnings: &mut Vec<String>) -> Result<Vec<[f64; 2]>, Error> {
+fn chained_motion(d: &Decoded, warnings: &mut Vec<String>) -> Result<MotionEstimate, Error> {
     let n = d.frame_count();
     let m = d.small.len(); // motion frames
     let prep = |k: usize| -> Vec<f32> {
@@ -166,12 +239,20 @@ fn chained_motion(d: &Decoded, warnings: &mut Vec<String>) -> Result<Vec<[f64; 2
     // 4. Content positions: anchors chain on each other; frames hang off their anchor.
     let mut content = vec![[0.0f64; 2]; m];
     let mut bad = 0usize;
+    let mut weak = vec![false; n];
     for k in 1..m {
         let a = anchor_of[k];
         content[k] = match anchored[k - 1] {
             Some(v) => [content[a][0] + v[0], content[a][1] + v[1]],
             None => {
                 bad += 1;
+                for w in weak
+                    .iter_mut()
+                    .take(d.small[k].0 + 1)
+                    .skip(d.small[k - 1].0 + 1)
+                {
+                    *w = true;
+                }
                 [
                     content[k - 1][0] + rough[k][0],
                     content[k - 1][1] + rough[k][1],
@@ -201,5 +282,8 @@ fn chained_motion(d: &Decoded, warnings: &mut Vec<String>) -> Result<Vec<[f64; 2
     for i in 1..n {
         out[i] = [all[i][0] - all[i - 1][0], all[i][1] - all[i - 1][1]];
     }
-    Ok(out)
+    Ok((out, weak))
 }
+
+/// Per-frame content motion and weak-estimate flags of [`chained_motion`].
+type MotionEstimate = (Vec<[f64; 2]>, Vec<bool>);

@@ -177,6 +177,11 @@ pub(super) struct Poses {
     pub(super) pos: Vec<[f64; 2]>,
     /// Rotation of each frame about its centre, radians.
     pub(super) theta: Vec<f64>,
+    /// Whether each frame belongs to the run's chain
+    /// ([`ChainedPlacement::placed`]); the others get no transform.
+    pub(super) placed: Vec<bool>,
+    /// Whether the fixed pattern may be removed ([`ChainedPlacement::pattern_usable`]).
+    pub(super) pattern_usable: bool,
 }
 
 impl Poses {
@@ -184,6 +189,7 @@ impl Poses {
     /// keyframes to meet their refined positions, the rotation linear
     /// between keyframes (held beyond the first and last).
     pub(super) fn interpolate(chain: &ChainedPlacement, keys: &Keyframes, kp: &KeyPoses) -> Self {
+        let [w, h] = keys.frame_size;
         let (nk, key_frames) = (keys.len(), &keys.frames);
         let (key_pos, key_rot) = (&kp.pos, &kp.rotation_rad);
         let n = chain.pos.len();
@@ -222,7 +228,12 @@ impl Poses {
             p[1] += c[1];
             *th = r;
         }
-        Self { pos, theta }
+        Self {
+            pos,
+            theta,
+            placed: chain.placed.clone(),
+            pattern_usable: chain.pattern_usable(w, h),
+        }
     }
 
     /// Along-row travel between the first and the last frame, pixels.

@@ -499,7 +499,7 @@ fn links_measure_the_rotation_between_keyframes() -> Result<(), Error> {
     ] {
         let phi = f64::to_radians(phi_deg);
         let (a, b) = rotated_pair(w, h, t, phi);
-        let link = measure_link(&a, &b, w, h, t)?.expect("a clear peak");
+        let link = measure_link(&a, &b, w, h, t, None)?.expect("a clear peak");
         let got = link.rotation_rad.expect("rotation measured");
         assert!(
             (got - phi).to_degrees().abs() < 0.1,
