@@ -5,71 +5,113 @@
 # For every family x scenario x seed: render a short flight with
 # `orchard dataset render --family F`, inspect it, score it with
 # `orchard eval --json`, then print the family x scenario table and the
-# reliability table (datasets/examples/family_table.rs).
+# leave-one-family-out reliability table (datasets/examples/family_table.rs).
 #
-# Nothing is fitted here: the classifier's constants were set on the
-# `orchard` family, so `trellis` and `drift` are left-out families (the
-# `orchard` rows are in-sample). A future fitted rule must be fitted on the
-# other families' folders and scored on the left-out one's.
+# The inspections run with ORCHARD_RAW_SCORES=1, so report.json holds the
+# classifier's raw (uncalibrated) scores: family_table fits the score
+# calibration (pipeline/src/classify/calibrate.rs) on the other families'
+# folders and applies it to the left-out family's calls, and the `calibrate`
+# example fits the shipped table on all of them. The `orchard` family is the
+# in-sample reference (the classifier's rules were designed on it).
 #
 # Each seed's position in SEEDS picks the flight options, the same for every
 # family and scenario (so the family is the only systematic difference):
 #   1st: defaults (white-hot, linear AGC, 336x256, forward, clear run)
 #   2nd: --palette black-hot --agc-kind plateau
-#   3rd: --resolution 640x512 --no-clear
-#   4th: --reverse --agc strong
-#   5th: --rows 2 --agc-kind plateau --palette black-hot (row B flown in reverse)
-# and again from the 1st for further seeds.
+#   3rd: --no-clear
+#   4th: --reverse
+#   5th: --resolution 640x512        (only in HEAVY_SCENARIOS; 4x the pixels)
+#   6th: --rows 2 (row B flown back) (only in HEAVY_SCENARIOS; 2x the video)
+# and again from the 1st for further seeds (a 7th seed is defaults again).
+#
+# Renders do not depend on the classifier: with RENDERS=DIR the flights are
+# kept in DIR (keyed by family, scenario, seed, options, length and a hash of
+# the renderer's sources) and reused by later sweeps, which then only
+# inspect. RENDER_ONLY=1 renders and stops (to prepare a sweep ahead);
+# NO_RENDER=1 inspects only what is already rendered.
 #
 # Usage: scripts/family-sweep.sh            (defaults below; resumable: finished
 #                                            seeds with an eval.json are kept)
-#   OUT=DIR SEEDS="601 602" FAMILIES="trellis" SCENARIOS="clean" LENGTH_FT=42 WITH_640=0 \
-#   ORCHARD=target/debug/orchard scripts/family-sweep.sh
+#   OUT=DIR RENDERS=DIR SEEDS="801 802" FAMILIES="trellis" SCENARIOS="clean" \
+#   LENGTH_FT=36 HEAVY_SCENARIOS="hadar-hot" ORCHARD=target/debug/orchard \
+#   TABLE=1 scripts/family-sweep.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-ORCHARD=${ORCHARD:-target/release/orchard}
+ORCHARD=${ORCHARD:-target/debug/orchard}
 OUT=${OUT:-/tmp/family-sweep}
-SEEDS=${SEEDS:-"601 602 603 604 605"}
+RENDERS=${RENDERS:-${OUT%/}.renders}
+SEEDS=${SEEDS:-"801 802 803 804 805 806"}
 FAMILIES=${FAMILIES:-"orchard trellis drift"}
-SCENARIOS=${SCENARIOS:-"hadar-hot hadar-cold spinner-cold clean"}
-LENGTH_FT=${LENGTH_FT:-42}
-# 0: the 3rd seed's 640x512 flight is rendered at 336x256 (4x faster).
-WITH_640=${WITH_640:-1}
+SCENARIOS=${SCENARIOS:-"clean hadar-hot hadar-cold spinner-cold"}
+HEAVY_SCENARIOS=${HEAVY_SCENARIOS:-"hadar-hot spinner-cold"}
+LENGTH_FT=${LENGTH_FT:-36}
+RENDER_ONLY=${RENDER_ONLY:-0}
+# 1: inspect only the flights already rendered (skip the others).
+NO_RENDER=${NO_RENDER:-0}
+# The position of the first seed of SEEDS (to run one seed of a longer list: SEEDS=803 FIRST_POSITION=2).
+FIRST_POSITION=${FIRST_POSITION:-0}
+TABLE=${TABLE:-1}
 
-[ -x "$ORCHARD" ] || { echo "no $ORCHARD: run cargo build --release --workspace first" >&2; exit 1; }
+[ -x "$ORCHARD" ] || { echo "no $ORCHARD: run cargo build --workspace first" >&2; exit 1; }
 
+# What the renders depend on: the renderer's sources (not the scorer, eval.rs).
+# RENDER_HASH=... reuses renders of another source state (check that they match).
+render_hash=${RENDER_HASH:-$(git ls-files datasets/src | grep -v '^datasets/src/eval.rs$' \
+    | sort | xargs cat | sha256sum | cut -c1-16)}
+
+# options POSITION SCENARIO: the render options, or "skip".
 options() {
-    case $(($1 % 5)) in
+    case $(($1 % 6)) in
         0) echo "" ;;
         1) echo "--palette black-hot --agc-kind plateau" ;;
-        2) if [ "$WITH_640" = 1 ]; then echo "--resolution 640x512 --no-clear"; else echo "--no-clear"; fi ;;
-        3) echo "--reverse --agc strong" ;;
-        4) echo "--rows 2 --agc-kind plateau --palette black-hot" ;;
+        2) echo "--no-clear" ;;
+        3) echo "--reverse" ;;
+        4|5)
+            case " $HEAVY_SCENARIOS " in
+                *" $2 "*) if [ $(($1 % 6)) = 4 ]; then echo "--resolution 640x512"; else echo "--rows 2"; fi ;;
+                *) echo "skip" ;;
+            esac ;;
     esac
 }
 
 for family in $FAMILIES; do
     for scenario in $SCENARIOS; do
-        i=0
+        i=$FIRST_POSITION
         for seed in $SEEDS; do
-            dir="$OUT/$family/$scenario/seed-$seed"
-            opts=$(options $i)
+            opts=$(options $i "$scenario")
             i=$((i + 1))
-            if [ -s "$dir/eval.json" ]; then
+            [ "$opts" = skip ] && continue
+            key="$family $scenario $seed $LENGTH_FT [$opts] $render_hash"
+            flight="$RENDERS/$family/$scenario/seed-$seed"
+            if [ "$(cat "$flight/render.key" 2>/dev/null)" != "$key" ]; then
+                [ "$NO_RENDER" = 1 ] && continue
+                rm -rf "$flight"
+                mkdir -p "$flight"
+                echo "== render $family $scenario seed $seed $opts" >&2
+                # shellcheck disable=SC2086
+                "$ORCHARD" dataset render --family "$family" --scenario "$scenario" \
+                    --seed "$seed" --length-ft "$LENGTH_FT" --out "$flight/flight" $opts \
+                    > "$flight/render.txt"
+                echo "$key" > "$flight/render.key"
+            fi
+            [ "$RENDER_ONLY" = 1 ] && continue
+            dir="$OUT/$family/$scenario/seed-$seed"
+            if [ -s "$dir/eval.json" ] && [ "$(cat "$dir/render.key" 2>/dev/null)" = "$key" ]; then
                 continue
             fi
             rm -rf "$dir"
             mkdir -p "$dir"
             echo "$opts" > "$dir/options.txt"
-            echo "== $family $scenario seed $seed $opts" >&2
-            # shellcheck disable=SC2086
-            "$ORCHARD" dataset render --family "$family" --scenario "$scenario" --seed "$seed" \
-                --length-ft "$LENGTH_FT" --out "$dir/flight" $opts > "$dir/render.txt"
-            # Exit 2 (a row failed) still writes a report to score.
+            cp "$flight/render.key" "$dir/render.key"
+            ln -s "$(realpath "$flight/flight")" "$dir/flight"
+            echo "== inspect $family $scenario seed $seed $opts" >&2
+            # Exit 3 (a row failed) still writes a report to score.
             rc=0
-            "$ORCHARD" inspect "$dir/flight/flight.toml" --out "$dir/out" \
+            start=$(date +%s.%N)
+            ORCHARD_RAW_SCORES=1 "$ORCHARD" inspect "$dir/flight/flight.toml" --out "$dir/out" \
                 > "$dir/inspect.txt" 2> "$dir/inspect.err" || rc=$?
+            echo "$start $(date +%s.%N)" | awk '{printf "%.1f\n", $2 - $1}' > "$dir/inspect.seconds"
             echo "$rc" > "$dir/inspect.rc"
             if [ -s "$dir/out/report.json" ]; then
                 "$ORCHARD" eval --truth "$dir/flight/truth.json" --report "$dir/out/report.json" \
@@ -77,8 +119,12 @@ for family in $FAMILIES; do
             else
                 echo "   inspect failed (exit $rc): $(tail -n 1 "$dir/inspect.err")" >&2
             fi
+            # The videos stay in RENDERS; the mosaics are not needed for the tables.
+            find "$dir/out" -name '*.png' -delete 2>/dev/null || true
         done
     done
 done
 
-cargo run --quiet -p orchard-datasets --example family_table -- "$OUT"
+if [ "$TABLE" = 1 ] && [ "$RENDER_ONLY" != 1 ]; then
+    cargo run --quiet -p orchard-datasets --example family_table -- "$OUT"
+fi

@@ -6,6 +6,17 @@
 //! has no fault, and emitter id shifts (a report whose id at a position is not
 //! the truth's id there).
 //!
+//! Only conclusive calls are scored: an emitter the report calls
+//! `inconclusive` (every emitter of a `not_judgeable` row is) is left out of
+//! the F1, the per-status recalls, the zone accuracy and the clean-row false
+//! alarms, and counted in [`Evaluation::inconclusive`] and
+//! [`Evaluation::inconclusive_share`] instead. An emitter missing from the
+//! report (a failed row) is not a call either, but it is a fault the grower
+//! was not told about: it counts as reported ok (a false negative when it is
+//! faulty), and the row is listed in [`Evaluation::failed_rows`]. With no
+//! fault among the conclusive calls and none in their truth, precision,
+//! recall and F1 read 1 in the figures and "n/a" in the text.
+//!
 //! # Example
 //! ```
 //! use orchard_formats::{Report, Truth};
@@ -299,19 +310,20 @@ impl Evaluation {
     /// A short human-readable summary, one figure per line.
     pub fn to_text(&self) -> String {
         let pct = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{:.1} %", v * 100.0));
+        let d = &self.any_fault;
         let mut s = format!(
-            "scenario {} seed {}: {} emitters\n\
-             any-fault F1      {:.3}  (precision {:.3}, recall {:.3}; tp {}, fp {}, fn {})\n",
-            self.scenario,
-            self.seed,
-            self.emitters,
-            self.any_fault.f1,
-            self.any_fault.precision,
-            self.any_fault.recall,
-            self.any_fault.true_positives,
-            self.any_fault.false_positives,
-            self.any_fault.false_negatives,
+            "scenario {} seed {}: {} emitters\n",
+            self.scenario, self.seed, self.emitters
         );
+        if d.true_positives + d.false_positives + d.false_negatives == 0 {
+            s += "any-fault F1      n/a  (no fault among the conclusive calls or their truth)\n";
+        } else {
+            s += &format!(
+                "any-fault F1      {:.3}  (precision {:.3}, recall {:.3}; tp {}, fp {}, fn {}; \
+                 conclusive calls only)\n",
+                d.f1, d.precision, d.recall, d.true_positives, d.false_positives, d.false_negatives,
+            );
+        }
         for r in &self.per_status {
             s += &format!(
                 "{:<17} {}  ({} of {} exact, {} detected as a fault)\n",
@@ -477,6 +489,44 @@ mod tests {
         let e = evaluate(&t, &r);
         assert_eq!(e.failed_rows, vec!["A".to_string()]);
         assert_eq!(e.id_shifts, 0);
+    }
+
+    #[test]
+    fn inconclusive_calls_are_not_scored() {
+        const INC: (Status, Option<Zone>) = (Status::Inconclusive, None);
+        // truth: plug, ok, ok ; report: inconclusive, plug (false alarm), inconclusive.
+        let t = truth(&[PLUG_U, OK, OK]);
+        let e = evaluate(&t, &report(&[INC, PLUG_U, INC]));
+        assert_eq!(e.inconclusive, 2);
+        approx::assert_relative_eq!(e.inconclusive_share, 2.0 / 3.0);
+        assert_eq!(e.any_fault.true_positives, 0);
+        assert_eq!(e.any_fault.false_positives, 1);
+        // The abstained plug is neither found nor missed.
+        assert_eq!(e.any_fault.false_negatives, 0);
+        assert_eq!(e.per_status[0].truth, 0);
+        assert_eq!(e.zone_accuracy, None);
+        // A clean row judged nowhere: no false alarm, F1 undefined ("n/a").
+        let t = truth(&[OK, OK]);
+        let e = evaluate(&t, &report(&[INC, INC]));
+        assert_eq!(e.clean_row_false_alarms, 0);
+        assert_eq!(e.inconclusive, 2);
+        assert!(
+            e.to_text().contains("any-fault F1      n/a"),
+            "{}",
+            e.to_text()
+        );
+        assert!(
+            e.to_text()
+                .contains("inconclusive      2 (100.0 % of emitters")
+        );
+        // A failed row (no emitters reported) counts its faults as missed.
+        let t = truth(&[PLUG_U, OK]);
+        let mut r = report(&[OK, OK]);
+        r.rows[0].emitters.clear();
+        let e = evaluate(&t, &r);
+        assert_eq!(e.any_fault.false_negatives, 1);
+        assert_eq!(e.inconclusive, 0);
+        assert_eq!(e.failed_rows, vec!["A".to_string()]);
     }
 
     #[test]

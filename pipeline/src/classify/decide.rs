@@ -148,6 +148,7 @@ impl RowEvidence<'_> {
         if self.fallback && d.status != Status::Inconclusive {
             d.score = COIN_SCORE + (d.score - COIN_SCORE) * FALLBACK_SCORE_SCALE;
         }
+        d.score = super::calibrate::calibrated_score(d.status, d.score);
         d
     }
 }

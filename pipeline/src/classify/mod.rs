@@ -70,6 +70,7 @@
 //! and `decide` (status, zone, score and abstention: [`Decision`]).
 
 mod band;
+pub mod calibrate;
 mod decide;
 mod effects;
 mod features;
