@@ -31,6 +31,20 @@ pub enum Error {
         /// Why (e.g. too small, a resolution the configuration rejects).
         reason: String,
     },
+    /// The frames of a run cannot be chained into one panorama (no overlap
+    /// found between them: unrelated frames, a scene cut, a gap in the
+    /// shots); no panorama is written.
+    #[error("{}: frames {from_frame} and {to_frame} cannot be chained: {reason}", path.display())]
+    CannotChain {
+        /// The video or still spec.
+        path: std::path::PathBuf,
+        /// The last frame before the break (index among the decoded frames).
+        from_frame: usize,
+        /// The first frame after it.
+        to_frame: usize,
+        /// What was measured, and why the run is refused.
+        reason: String,
+    },
     /// A stitching or registration setting is out of range.
     #[error("invalid setting {name}: {reason}")]
     InvalidConfig {

@@ -175,7 +175,7 @@ pub(super) fn decode(
     let total = reader.frame_count().unwrap_or(0);
     // The budget counts the stored f32 frames' bytes.
     let frame_bytes = w * h * std::mem::size_of::<f32>();
-    let mut every = config.candidate_every;
+    let mut every = config.full_frame_stride(reader.fps());
     if total > 0 {
         let need = total as usize * frame_bytes;
         every = every.max(need.div_ceil(config.full_frame_budget_bytes.max(1)));

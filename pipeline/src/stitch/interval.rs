@@ -34,7 +34,10 @@
 //!
 //! **Chain.** Frame `i` is registered to frame `i - 1`; if that fails, to the
 //! [`MAX_BACK_FRAMES`] frames before it (an odd frame whose neighbours overlap
-//! each other is skipped). A frame that links to none of them starts a new
+//! each other is skipped); if NCC fails on all of them, by ORB features and a
+//! RANSAC similarity without motion prior ([`features`]), accepted with at
+//! least [`MIN_FEATURE_INLIERS`] inliers (a view change NCC misses: the
+//! HIT-UAV run `1_130_50_0` jumps 40 px between views, 67 ORB inliers, NCC 0.26). A frame that links to none of them starts a new
 //! *segment*. The largest segment is the run: frames of other segments are
 //! left out (no transform in `frames.json`, a warning naming them) when they
 //! are at most [`MAX_LEFT_OUT_SHARE`] of the frames, otherwise the run is
@@ -45,6 +48,7 @@ use std::path::Path;
 
 use rayon::prelude::*;
 
+use super::features;
 use super::links::measure_link;
 use crate::Error;
 use crate::preprocess::box_blur;
@@ -80,6 +84,9 @@ const MAX_BACK_FRAMES: usize = 3;
 /// share of the run; beyond it the run is refused (a quarter: the HIT-UAV
 /// run `1_130_50_0` leaves out 10 of 42 frames of another view, 24 %).
 pub(super) const MAX_LEFT_OUT_SHARE: f64 = 0.25;
+/// Inliers an ORB + RANSAC similarity needs to chain a pair NCC did not
+/// (the HIT-UAV view changes that cannot be trusted give ~5, true pairs 60+).
+const MIN_FEATURE_INLIERS: usize = 30;
 /// Variance below which an overlap is flat (no NCC), squared levels.
 const FLAT_VARIANCE: f64 = 1e-6;
 
@@ -343,6 +350,28 @@ pub(super) fn chain_frames<T: Copy + Into<f32> + Sync>(
         .into_par_iter()
         .map(|i| register_pair(&pyr[i - 1], &pyr[i], w, h))
         .collect::<Result<_, _>>()?;
+    // ORB features of a frame, computed only when NCC fails on a pair.
+    let feats: Vec<std::sync::OnceLock<Option<features::Features>>> =
+        (0..n).map(|_| std::sync::OnceLock::new()).collect();
+    let feature_link = |j: usize, i: usize| -> Result<Option<[f64; 2]>, Error> {
+        let get = |k: usize| -> Result<bool, Error> {
+            if feats[k].get().is_none() {
+                let f = features::detect(&features::stretch(&pyr[k].full, w, h)?)?;
+                let _ = feats[k].set(Some(f));
+            }
+            Ok(feats[k].get().is_some_and(Option::is_some))
+        };
+        if !(get(j)? && get(i)?) {
+            return Ok(None);
+        }
+        let (Some(Some(fa)), Some(Some(fb))) = (feats[j].get(), feats[i].get()) else {
+            return Ok(None);
+        };
+        let link = features::match_pair(fa, fb, w, h, [0.0, 0.0], f64::INFINITY)?;
+        Ok(link
+            .filter(|l| l.inliers >= MIN_FEATURE_INLIERS)
+            .map(|l| l.delta))
+    };
     let mut segment = vec![0usize; n];
     let mut pos = vec![[0.0f64; 2]; n];
     let mut segments = 1usize;
@@ -354,6 +383,21 @@ pub(super) fn chain_frames<T: Copy + Into<f32> + Sync>(
             for j in (i.saturating_sub(MAX_BACK_FRAMES)..i.saturating_sub(1)).rev() {
                 if let Ok(r) = register_pair(&pyr[j], &pyr[i], w, h)? {
                     link = Some((j, r));
+                    break;
+                }
+            }
+        }
+        if link.is_none() {
+            // ORB + RANSAC similarity, no motion prior, strong support only.
+            for j in (i.saturating_sub(MAX_BACK_FRAMES)..i).rev() {
+                if let Some(delta) = feature_link(j, i)? {
+                    link = Some((
+                        j,
+                        PairRegistration {
+                            delta,
+                            ncc: f64::NAN,
+                        },
+                    ));
                     break;
                 }
             }

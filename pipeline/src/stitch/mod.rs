@@ -74,6 +74,7 @@ mod decode;
 pub mod features;
 mod gain;
 pub mod graph;
+mod interval;
 mod keyframes;
 mod layout;
 mod links;
@@ -222,7 +223,7 @@ fn stitch_decoded(
     units: Units,
     warnings: &mut Vec<String>,
 ) -> Result<StitchResult, Error> {
-    let chain = chained_placement(d, warnings)?;
+    let chain = chained_placement(d, path, warnings)?;
     let flat = d.full_flat_field();
     let fine_pattern = d.full_fine_pattern(&flat);
     let keys = Keyframes::select(d, &chain, config.keyframe_step_frac, &fine_pattern);
