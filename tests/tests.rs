@@ -24,6 +24,9 @@ mod batch;
 // Runs that do not belong together, interrupted runs and output sets (issue 16).
 #[cfg(feature = "vision")]
 mod bad_runs;
+// report.html laid out by headless Chromium at 1400 and 412 px (map, pins, no overflow).
+#[cfg(feature = "vision")]
+mod report_layout;
 // Sample-and-hold theory and identification (`orchard shi|sysid`).
 #[cfg(feature = "controls")]
 mod shi;

@@ -921,6 +921,7 @@ pub fn inspect_to_dir(
     write_atomic(&dir.join("report.csv"), report_csv(&report)?.as_bytes())?;
     let html = report_html_from_strips(&report, &strips)?;
     write_atomic(&dir.join("report.html"), html.as_bytes())?;
+    orchard_formats::faults::write_faults(dir, &report).map_err(Error::Format)?;
     staging.publish()?;
     Ok(report)
 }
