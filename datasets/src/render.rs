@@ -19,15 +19,15 @@ use rayon::prelude::*;
 
 use crate::Error;
 use crate::camera::{self, CameraModel};
+use crate::formats::truth::TruthGeo;
 use crate::formats::{
     Camera, Direction, EmitterKind, Emitters, FrameTruth, Layout, Manifest, Palette, RowSpec,
     RunTruth, Runs, Truth, TruthEmitter, TruthRow, Weather,
 };
-use crate::formats::truth::TruthGeo;
-use crate::telemetry::GeoPlacement;
 use crate::noise;
 use crate::scenario::Scenario;
 use crate::scene::{Material, Run, Scene};
+use crate::telemetry::GeoPlacement;
 use crate::video::{self, FrameKind, Mp4Writer};
 
 /// How strong a disturbance is.
@@ -1078,7 +1078,14 @@ pub fn render_flight(
             writer.finish()?;
             files.push(name);
             let srt_file = srt_name(row_id, run.as_str());
-            let srt = srt_for(track, &geo_rows[k], config, &place, clock_s, rseed ^ *run as u64);
+            let srt = srt_for(
+                track,
+                &geo_rows[k],
+                config,
+                &place,
+                clock_s,
+                rseed ^ *run as u64,
+            );
             std::fs::write(out_dir.join(&srt_file), srt)?;
             files.push(srt_file);
             if *run == Run::Inspection && k == 0 {
@@ -1086,7 +1093,14 @@ pub fn render_flight(
             }
             if *run == Run::Inspection && config.rgb {
                 // The visible-light video is the same pass: the same telemetry.
-                let srt = srt_for(track, &geo_rows[k], config, &place, clock_s, rseed ^ *run as u64);
+                let srt = srt_for(
+                    track,
+                    &geo_rows[k],
+                    config,
+                    &place,
+                    clock_s,
+                    rseed ^ *run as u64,
+                );
                 let rgb_srt = srt_name(row_id, "rgb");
                 std::fs::write(out_dir.join(&rgb_srt), srt)?;
                 files.push(rgb_srt);

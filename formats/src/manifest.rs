@@ -702,3 +702,61 @@ impl Manifest {
         })
     }
 }
+
+#[cfg(test)]
+mod geo_tests {
+    use super::*;
+
+    const ROW: &str = "[camera]\nhfov_deg = 45.0\npalette = \"white-hot\"\n\n[[row]]\nid = \"R\\\"é\"\n\
+        emitter = \"spinner\"\nbaseline = \"b.mp4\"\ninspection = \"i.mp4\"\n";
+    const LAYOUT: &str =
+        "[row.layout]\nfirst_ft = 1.5\nspacing_ft = 3.0\ncount = 4\nprefix = \"R\"\n";
+
+    #[test]
+    fn left_out_values_need_the_map_and_round_trip() -> Result<(), Error> {
+        let err = Manifest::from_toml_str(&format!("{ROW}{LAYOUT}")).expect_err("no standoff");
+        assert!(
+            err.to_string()
+                .contains("row \"R\\\"é\": missing `standoff_ft`"),
+            "{err}"
+        );
+        let text =
+            format!("orchard = \"ORCHARD.toml\"\n{ROW}map_row = \"A\"\nsrt = \"i.SRT\"\n{LAYOUT}");
+        let m = Manifest::from_toml_str(&text)?;
+        let r = &m.rows[0];
+        assert_eq!(m.orchard.as_deref(), Some(Path::new("ORCHARD.toml")));
+        assert_eq!(r.map_row_id(), "A");
+        assert_eq!(r.geo.inspection_srt.as_deref(), Some(Path::new("i.SRT")));
+        assert!(!r.geo.given.standoff_ft && !r.geo.given.start_ft && !r.geo.given.direction);
+        assert!(r.standoff_ft.is_nan());
+        // Written back, the left-out values stay left out.
+        let again = Manifest::from_toml_str(&m.to_toml_string()?)?;
+        assert_eq!(again.rows[0].geo, r.geo);
+        assert_eq!(again.rows[0].id, "R\"é");
+        // Both spellings of the inspection telemetry: refused.
+        let both = text.replace(
+            "srt = \"i.SRT\"\n",
+            "srt = \"i.SRT\"\ninspection_srt = \"j.SRT\"\n",
+        );
+        assert!(Manifest::from_toml_str(&both).is_err());
+        // clear_srt without a clear video: refused.
+        let clear = text.replace("srt = \"i.SRT\"\n", "clear_srt = \"c.SRT\"\n");
+        assert!(Manifest::from_toml_str(&clear).is_err());
+        Ok(())
+    }
+
+    #[test]
+    fn telemetry_beside_the_video_is_found() -> Result<(), Box<dyn std::error::Error>> {
+        let dir = tempfile::tempdir()?;
+        let m = Manifest::from_toml_str(&format!("{ROW}standoff_ft = 20.0\n{LAYOUT}"))?;
+        let mp = dir.path().join("flight.toml");
+        assert_eq!(m.rows[0].telemetry_path(&mp, RunKind::Inspection), None);
+        std::fs::write(dir.path().join("i.srt"), "x")?;
+        assert_eq!(
+            m.rows[0].telemetry_path(&mp, RunKind::Inspection),
+            Some(dir.path().join("i.srt"))
+        );
+        assert_eq!(m.rows[0].telemetry_path(&mp, RunKind::Clear), None);
+        Ok(())
+    }
+}

@@ -273,7 +273,7 @@ impl ImageTrack {
     /// track or next to an unplaced frame).
     pub fn at(&self, t: f64) -> Option<f64> {
         let n = self.t_s.len().min(self.offset_ft.len());
-        if n == 0 || !(t >= self.t_s[0] - 1e-6) || t > self.t_s[n - 1] + 1e-6 {
+        if n == 0 || t.is_nan() || t < self.t_s[0] - 1e-6 || t > self.t_s[n - 1] + 1e-6 {
             return None;
         }
         let i = self.t_s[..n].partition_point(|&x| x <= t).clamp(1, n) - 1;

@@ -9,10 +9,10 @@ pub mod camera;
 pub mod dataset;
 #[cfg(feature = "gimbal")]
 pub mod gimbal;
-#[cfg(feature = "vision")]
-pub mod inspect;
 #[cfg(feature = "route")]
 pub mod import;
+#[cfg(feature = "vision")]
+pub mod inspect;
 #[cfg(feature = "route")]
 pub mod route;
 #[cfg(feature = "controls")]
