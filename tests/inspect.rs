@@ -302,3 +302,59 @@ fn eval_prints_the_figures() {
     assert!((f1 - 8.0 / 9.0).abs() < 1e-9, "{f1}");
     assert_eq!(e["per_status"][2]["recall"], 0.5);
 }
+
+/// `orchard demo`, the README's quick start: the rendered flight goes through
+/// `orchard import` (start, direction and standoff measured from its SRT and
+/// map) and `orchard inspect`; the study's five faults are found with the
+/// true kinds, every emitter has lat/lon near the truth, and the faults are in
+/// `faults.geojson` and on the report's map.
+#[test]
+fn demo_imports_its_flight_and_puts_its_five_faults_on_the_map() {
+    use orchard_formats::{Report, Status, Truth};
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let stdout = run_ok(&["demo", "--out", tmp.path().to_str().expect("utf-8")]);
+    let flight = tmp.path().join("flight");
+    let imported =
+        orchard_formats::Manifest::load(&flight.join("imported.toml")).expect("imported.toml");
+    assert!(imported.orchard.is_some(), "the map is named");
+    let truth = Truth::load(&flight.join("truth.json")).expect("truth");
+    let report = Report::load(&tmp.path().join("report/report.json")).expect("report");
+    let (t, r) = (&truth.rows[0], &report.rows[0]);
+    let faults = |s: &mut dyn Iterator<Item = (&str, Status)>| -> Vec<(String, Status)> {
+        s.filter(|(_, st)| st.is_fault())
+            .map(|(id, st)| (id.to_string(), st))
+            .collect()
+    };
+    let want = faults(&mut t.emitters.iter().map(|e| (e.id.as_str(), e.status)));
+    let got = faults(&mut r.emitters.iter().map(|e| (e.id.as_str(), e.status)));
+    assert_eq!(want.len(), 5, "the demo flight has the study's five faults");
+    assert_eq!(got, want, "{stdout}");
+    for (e, te) in r.emitters.iter().zip(&t.emitters) {
+        let (Some(lat), Some(lon)) = (e.lat_deg, e.lon_deg) else {
+            panic!("{} has no position: {:?}", e.id, r.warnings);
+        };
+        let (tlat, tlon) = (
+            te.lat_deg.expect("truth lat"),
+            te.lon_deg.expect("truth lon"),
+        );
+        // Metres on the local tangent plane (a few hundred feet: flat is exact enough).
+        let dn_m = (lat - tlat).to_radians() * 6_371_000.0;
+        let de_m = (lon - tlon).to_radians() * 6_371_000.0 * tlat.to_radians().cos();
+        assert!(
+            dn_m.hypot(de_m) < 1.5,
+            "{}: {dn_m:.2} m N, {de_m:.2} m E",
+            e.id
+        );
+    }
+    let fc: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("report/faults.geojson")).expect("geojson"),
+    )
+    .expect("json");
+    assert_eq!(fc["features"].as_array().map(Vec::len), Some(5));
+    let html = std::fs::read_to_string(tmp.path().join("report/report.html")).expect("html");
+    assert!(
+        html.contains(r#"class="mapsvg""#),
+        "the report has the block map"
+    );
+    assert!(stdout.contains("5 fault(s) on the map"), "{stdout}");
+}

@@ -221,16 +221,12 @@ pub fn run_demo(args: DemoArgs) -> anyhow::Result<ExitCode> {
         flight.display(),
         t0.elapsed().as_secs_f64()
     );
+    let manifest = import_demo(&flight)?;
     let t1 = Instant::now();
     let mp = MultiProgress::new();
     let bars = Bars::new(&mp, "inspect");
     let report_dir = args.out.join("report");
-    let report = inspect_to_dir(
-        &flight.join("flight.toml"),
-        &report_dir,
-        &InspectConfig::default(),
-        &bars,
-    )?;
+    let report = inspect_to_dir(&manifest, &report_dir, &InspectConfig::default(), &bars)?;
     bars.finish();
     print_summary(&report, &report_dir, t1.elapsed().as_secs_f64());
     if let Ok(truth) = Truth::load(&flight.join("truth.json")) {
@@ -244,11 +240,63 @@ pub fn run_demo(args: DemoArgs) -> anyhow::Result<ExitCode> {
                 .map_or("n/a".into(), |z| format!("{:.0} %", z * 100.0))
         );
     }
+    let located = report
+        .rows
+        .iter()
+        .flat_map(|r| &r.emitters)
+        .filter(|e| e.status.is_fault() && e.lat_deg.is_some())
+        .count();
     println!(
-        "open {} in a browser",
+        "{located} fault(s) on the map: {} (GeoJSON), {} (KML)",
+        report_dir.join("faults.geojson").display(),
+        report_dir.join("faults.kml").display()
+    );
+    println!(
+        "open {} in a browser (block map, fault pins, navigate links)",
         report_dir.join("report.html").display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The field workflow on the demo flight: `orchard import` of the rendered
+/// folder (videos, their `.SRT` telemetry and `ORCHARD.toml`) writes
+/// `imported.toml` with start, direction and standoff measured, and the
+/// report is made from it, so its faults carry lat/lon. The rendered
+/// manifest's `[weather]` is copied over (a crew types it in; the telemetry
+/// has none). Returns the manifest to inspect.
+fn import_demo(flight: &Path) -> anyhow::Result<PathBuf> {
+    let out = flight.join("imported.toml");
+    let opts = orchard_route::import::ImportOptions {
+        orchard: flight.join(orchard_datasets::render::ORCHARD_FILE),
+        inspection: flight.to_path_buf(),
+        baseline: None,
+        clear: None,
+        out: out.clone(),
+        georef: orchard_route::georef::GeorefConfig::default(),
+    };
+    let mut imported = orchard_route::import::import(&opts)
+        .with_context(|| format!("importing the demo flight in {}", flight.display()))?;
+    for w in &imported.warnings {
+        eprintln!("import: warning: {w}");
+    }
+    for u in &imported.unplaced {
+        eprintln!("import: not placed: {}: {}", u.path.display(), u.reason);
+    }
+    let rendered = orchard_datasets::formats::Manifest::load(&flight.join("flight.toml"))?;
+    imported.manifest.weather = rendered.weather;
+    super::util::write_atomic(&out, imported.to_toml()?.as_bytes())
+        .with_context(|| format!("writing {}", out.display()))?;
+    for r in &imported.manifest.rows {
+        eprintln!(
+            "imported row {}: start {:.1} ft, {:?}, standoff {:.1} ft (measured from the SRT and the map) into {}",
+            r.id,
+            r.start_ft,
+            r.direction,
+            r.standoff_ft,
+            out.display()
+        );
+    }
+    Ok(out)
 }
 
 /// Runs `orchard inspect`.
