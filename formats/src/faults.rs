@@ -129,7 +129,13 @@ pub fn faults_geojson(report: &Report) -> Result<String, Error> {
             foreign_members: None,
         }
     });
-    let fc = geojson::FeatureCollection::new(features);
+    // Built field by field: `FeatureCollection::new` of no features sets
+    // `"bbox": []`, which RFC 7946 section 5 does not allow (2*n numbers).
+    let fc = geojson::FeatureCollection {
+        bbox: None,
+        features: features.collect(),
+        foreign_members: None,
+    };
     let text = serde_json::to_string_pretty(&fc).map_err(|e| Error::Serialize {
         message: format!("{FAULTS_GEOJSON}: {e}"),
     })?;
@@ -383,6 +389,24 @@ mod tests {
         ]
     }
 
+    /// RFC 7946 section 5: a `bbox`, where present, holds 2*n numbers (n = 2
+    /// here), the minima first. The geojson crate's parser does not check it.
+    fn check_bbox(raw: &serde_json::Value) -> Result<(), String> {
+        let Some(b) = raw.get("bbox") else {
+            return Ok(());
+        };
+        let v: Vec<f64> = b
+            .as_array()
+            .ok_or("bbox is not an array")?
+            .iter()
+            .map(|x| x.as_f64().ok_or("bbox member is not a number"))
+            .collect::<Result<_, _>>()?;
+        if v.len() != 4 || v[0] > v[2] || v[1] > v[3] {
+            return Err(format!("bbox {v:?} is not [west, south, east, north]"));
+        }
+        Ok(())
+    }
+
     #[test]
     fn geojson_follows_rfc_7946() -> Result<(), Box<dyn std::error::Error>> {
         let text = faults_geojson(&report())?;
@@ -395,6 +419,7 @@ mod tests {
         let raw: serde_json::Value = serde_json::from_str(&text)?;
         assert_eq!(raw["type"], "FeatureCollection");
         assert!(raw.get("crs").is_none() && fc.foreign_members.is_none());
+        check_bbox(&raw)?;
         let want = expected();
         assert_eq!(fc.features.len(), want.len());
         for (f, (row, id, status, zone, lon, lat)) in fc.features.iter().zip(&want) {
@@ -471,8 +496,11 @@ mod tests {
                 e.lat_deg = None;
             }
         }
-        let fc: geojson::FeatureCollection = faults_geojson(&r)?.parse()?;
+        let text = faults_geojson(&r)?;
+        let fc: geojson::FeatureCollection = text.parse()?;
         assert!(fc.features.is_empty());
+        // No `"bbox": []` (what the geojson crate's collector writes for no features).
+        check_bbox(&serde_json::from_str(&text)?)?;
         let s = check_kml(&faults_kml(&r)?)?;
         assert!(s.placemarks.is_empty() && s.style_ids.is_empty());
         Ok(())
