@@ -482,3 +482,136 @@ fn bad_stills_give_clear_errors_or_warnings() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("f3.png") && err.contains("32x32"), "{err}");
 }
+
+/// Colour-palette stills (issue 13.2): a pass rendered in ironred stitches to
+/// a grey panorama that follows the temperatures (the palette inverted, with a
+/// warning); the same stills refused when `--palette grey` is asked for (a
+/// mismatch is an error, not a guess); colours of no known palette refused
+/// with a message naming the palette problem and the file.
+#[test]
+fn colour_palette_stills_are_inverted_or_refused() {
+    use orchard_camera::palette::Palette as Pal;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let frames = pass();
+    let (lo, r) = {
+        let lo = frames
+            .iter()
+            .flatten()
+            .fold(f32::INFINITY, |a, &v| a.min(v));
+        (lo, range(&frames) as f32)
+    };
+    let t: Vec<Vec<f32>> = frames
+        .iter()
+        .map(|f| f.iter().map(|&c| (c - lo) / r).collect())
+        .collect();
+    let write_rgb = |sub: &str, colour: &dyn Fn(f32) -> [u8; 3]| {
+        std::fs::create_dir_all(d.join(sub)).unwrap();
+        for (k, f) in t.iter().enumerate() {
+            let rgb: Vec<u8> = f.iter().flat_map(|&v| colour(v)).collect();
+            image::RgbImage::from_raw(W as u32, H as u32, rgb)
+                .unwrap()
+                .save(d.join(format!("{sub}/c{k:02}.png")))
+                .unwrap();
+        }
+    };
+    write_rgb("ironred", &|v| Pal::IronRed.color(f64::from(v)));
+    // Green to magenta through grey: no thermal palette looks like it.
+    write_rgb("unknown", &|v| {
+        let g = (255.0 * (1.0 - v)) as u8;
+        let m = (255.0 * v) as u8;
+        [m, g, m]
+    });
+    let out = d.join("out-ironred");
+    let o = util::run(&["stitch", s(&d.join("ironred")), "--out", s(&out), "--json"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("ironred") && err.contains("inverted"), "{err}");
+    let fj: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("frames.json")).unwrap()).unwrap();
+    let pano = Panorama::read_tiff(out.join("panorama.tiff")).unwrap();
+    let levels: Vec<Vec<f32>> = t
+        .iter()
+        .map(|f| f.iter().map(|&v| v * 255.0).collect())
+        .collect();
+    let e = check(&fj, &pano, &levels, "grey");
+    assert!(e < 0.04 * 255.0, "ironred median error {e} grey levels");
+
+    let o = util::run(&[
+        "stitch",
+        s(&d.join("ironred")),
+        "--out",
+        s(&d.join("out-grey")),
+        "--palette",
+        "grey",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("palette mismatch") && err.contains("ironred") && err.contains("c00.png"),
+        "{err}"
+    );
+    assert!(!d.join("out-grey/panorama.tiff").exists());
+
+    let o = util::run(&[
+        "stitch",
+        s(&d.join("unknown")),
+        "--out",
+        s(&d.join("out-unknown")),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("palette problem") && err.contains("c00.png") && !err.contains("panicked"),
+        "{err}"
+    );
+}
+
+/// The real HIT-UAV thermal runs (Suo et al., Scientific Data 10, 227 (2023),
+/// CC BY 4.0; `../shared/data/real/hit-uav-sequences/`) given to `orchard
+/// stitch` as folders of stills: each stitches, with at most a quarter of the
+/// frames (the other view after the abrupt change) left out and named.
+#[test]
+fn real_hit_uav_folders_stitch_from_the_cli() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in [
+        "prefix_1_130_50_0_frames03889-03930",
+        "prefix_1_60_30_0_frames00000-00040",
+    ] {
+        let src = real(&format!("hit-uav-sequences/{name}"));
+        if !src.exists() {
+            eprintln!("{}: not present, skipped", src.display());
+            continue;
+        }
+        let n_files = std::fs::read_dir(&src)
+            .unwrap()
+            .flatten()
+            .filter(|e| e.path().extension().is_some_and(|x| x == "jpg"))
+            .count();
+        let out = dir.path().join(name);
+        let o = util::run(&["stitch", s(&src), "--out", s(&out)]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{name}: {err}");
+        let fj: Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("frames.json")).unwrap())
+                .unwrap();
+        assert_eq!(fj["units"], "grey");
+        let list = fj["frames"].as_array().unwrap();
+        assert_eq!(list.len(), n_files, "{name}: one record per still");
+        let placed = list.iter().filter(|f| f["to_panorama"].is_array()).count();
+        assert!(
+            4 * placed >= 3 * n_files,
+            "{name}: {placed} of {n_files} placed"
+        );
+        if placed < n_files {
+            assert!(err.contains("left out"), "{name}: {err}");
+        }
+        let pano = Panorama::read_tiff(out.join("panorama.tiff")).unwrap();
+        assert!(
+            pano.width >= 640 && pano.height >= 512,
+            "{name}: {}x{}",
+            pano.width,
+            pano.height
+        );
+    }
+}

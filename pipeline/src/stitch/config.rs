@@ -72,7 +72,8 @@ impl StitchConfig {
     /// run at `fps` frames per second: `candidate_every`, or 1 for interval
     /// shots (below [`INTERVAL_MAX_FPS`], or no frame rate: stills).
     pub(super) fn full_frame_stride(&self, fps: f64) -> usize {
-        if fps > 0.0 && fps >= INTERVAL_MAX_FPS {
+        // INTERVAL_MAX_FPS is positive: no frame rate (0 or NaN) is interval shots.
+        if fps >= INTERVAL_MAX_FPS {
             self.candidate_every
         } else {
             1

@@ -243,7 +243,8 @@ pub(super) fn register_pair(
             let is_max = (-1..=1).all(|j| {
                 (-1..=1).all(|i| {
                     let u = at(x + i, y + j);
-                    (i == 0 && j == 0) || !(u > v)
+                    // A NaN neighbour does not beat `v`.
+                    (i == 0 && j == 0) || u.partial_cmp(&v) != Some(std::cmp::Ordering::Greater)
                 })
             });
             if is_max {

@@ -155,7 +155,8 @@ impl WorkingScale {
 
 enum Kind {
     Video {
-        reader: FrameReader,
+        // Boxed: the reader is ~600 bytes, the stills variant a few words.
+        reader: Box<FrameReader>,
         grey: GrayFrame,
     },
     Stills {
@@ -354,7 +355,7 @@ impl FrameSource {
         Ok(Self {
             path: path.to_path_buf(),
             kind: Kind::Video {
-                reader,
+                reader: Box::new(reader),
                 grey: GrayFrame::empty(),
             },
             w,
