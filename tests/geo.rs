@@ -359,3 +359,89 @@ fn import_names_what_it_cannot_place() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("no inspection recording"));
     assert!(!d.join("none.toml").exists());
 }
+
+/// Bad telemetry given to `orchard inspect` (issue 14, bad input): row A's
+/// SRT ends half-way through its video (a warning naming it; its emitters
+/// still placed by the image track past the end), row B's SRT lies 1 km off
+/// its mapped row (a warning naming it; row B judged but without lat/lon,
+/// nothing invented); both rows reported, exit 0.
+#[test]
+fn inspect_with_short_or_off_map_telemetry_reports_every_row() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let flight = tmp.path().join("flight");
+    render(
+        "hadar-hot",
+        23,
+        20.0,
+        &flight,
+        &["--rows", "2", "--no-clear"],
+    );
+    // Row A: the first half of the cues only.
+    let a = flight.join("A-inspection.SRT");
+    let text = std::fs::read_to_string(&a).expect("A srt");
+    let cues: Vec<&str> = text.split("\n\n").collect();
+    std::fs::write(&a, cues[..cues.len() / 2].join("\n\n") + "\n").expect("cut A");
+    // Row B: every latitude 0.01 deg (about 1.1 km) north.
+    let b = flight.join("B-inspection.SRT");
+    let shifted: String = std::fs::read_to_string(&b)
+        .expect("B srt")
+        .lines()
+        .map(|l| match l.find("[latitude: ") {
+            Some(i) => {
+                let rest = &l[i + 11..];
+                let end = rest.find(']').expect("]");
+                let lat: f64 = rest[..end].trim().parse().expect("lat");
+                format!("{}[latitude: {:.6}{}\n", &l[..i], lat + 0.01, &rest[end..])
+            }
+            None => format!("{l}\n"),
+        })
+        .collect();
+    std::fs::write(&b, shifted).expect("shift B");
+    let text = std::fs::read_to_string(flight.join("flight.toml")).expect("flight.toml");
+    let manifest = flight.join("geo.toml");
+    std::fs::write(&manifest, format!("orchard = \"ORCHARD.toml\"\n{text}")).expect("write");
+    let out = tmp.path().join("out");
+    let o = run(&[
+        "inspect",
+        manifest.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let r = Report::load(&out.join("report.json")).expect("report");
+    assert_eq!(r.rows.len(), 2);
+    let (ra, rb) = (&r.rows[0], &r.rows[1]);
+    assert!(
+        ra.warnings
+            .iter()
+            .any(|w| w.contains("A-inspection.SRT") && w.contains("image track alone")),
+        "{:?}",
+        ra.warnings
+    );
+    assert!(
+        ra.emitters.iter().all(|e| e.lat_deg.is_some()),
+        "{:?}",
+        ra.warnings
+    );
+    assert!(
+        rb.warnings.iter().any(|w| w.contains("not geo-referenced")
+            && w.contains("B-inspection.SRT")
+            && w.contains("does not run along mapped row \"B\"")),
+        "{:?}",
+        rb.warnings
+    );
+    assert!(
+        rb.emitters
+            .iter()
+            .all(|e| e.lat_deg.is_none() && e.lon_deg.is_none())
+    );
+    assert!(rb.start.is_none() && rb.end.is_none());
+    assert_eq!(
+        rb.verdict,
+        orchard_formats::Verdict::Judged,
+        "{:?}",
+        rb.verdict_reason
+    );
+}
