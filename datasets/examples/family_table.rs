@@ -29,6 +29,8 @@
 //! family and applied to F's raw scores; F's calls are then binned by that
 //! calibrated score and the bin's fraction right is printed (right = the truth
 //! has exactly the called status; "any" = the truth agrees on faulty or not).
+//! With `FIT_DIR=OTHER_SWEEP` the other families' calls are taken from that
+//! sweep instead (fit on development seeds, score the held-out ones).
 //! Two fits: the worst of the other families' own fits
 //! (`Calibration::fit_worst_of`, what `orchard inspect` ships) and all their
 //! calls pooled (`Calibration::fit`); and the raw scores for comparison.
@@ -278,11 +280,25 @@ fn main() -> BoxResult<()> {
     }
 
     // Leave-one-family-out reliability: each family's calls scored by the two
-    // calibrations fitted on the other families (pooled, and worst family).
+    // calibrations fitted on the other families (pooled, and worst family);
+    // with FIT_DIR, fitted on that sweep's other families instead (seeds that
+    // were not used for anything else stay out of every fit).
+    let fit_calls: BTreeMap<String, Vec<Call>> = match std::env::var_os("FIT_DIR") {
+        Some(d) => {
+            let mut m: BTreeMap<String, Vec<Call>> = BTreeMap::new();
+            for f in &samples::flights(Path::new(&d))? {
+                m.entry(f.family.clone())
+                    .or_default()
+                    .extend(samples::calls(f));
+            }
+            m
+        }
+        None => family_calls.clone(),
+    };
     let mut table: BTreeMap<String, Bins> = BTreeMap::new();
     let mut pooled: Bins = Default::default();
     for (family, calls) in &family_calls {
-        let groups: Vec<Vec<Sample>> = family_calls
+        let groups: Vec<Vec<Sample>> = fit_calls
             .iter()
             .filter(|(f, _)| *f != family)
             .map(|(_, c)| to_samples(c))

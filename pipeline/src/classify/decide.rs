@@ -31,7 +31,7 @@ const COIN_SCORE: f64 = 0.5;
 /// noise. Set between the weakest spray that must be judged (the targets ask
 /// for calls at 1x the pixel noise) and the weakest one that produced false
 /// calls on another renderer's flights (0.4x).
-const MIN_JUDGEABLE_SNR: f64 = 0.7;
+pub(super) const MIN_JUDGEABLE_SNR: f64 = 0.7;
 /// A sprayed canopy band shorter than this cannot hold the emitter zones (a
 /// wrong `standoff_ft` or a wrong scale): the row is not judgeable, feet.
 const MIN_JUDGEABLE_BAND_FT: f64 = 3.5;

@@ -13,6 +13,7 @@ use ndarray::{Array2, ArrayView2, Zip};
 use orchard_common::stats::{Quantile::NearestRank, median};
 use orchard_formats::{Palette, SprayPolarity};
 
+use super::decide::MIN_JUDGEABLE_SNR;
 use super::filters::{box_mean, robust_line};
 use super::{
     MIN_COVERED_ROWS, RowInput, SAMPLE_COLUMNS, TINY, ZoneGeometry, bad, covered_rows, middle_rows,
@@ -143,6 +144,11 @@ pub struct RowEffects {
     /// whose baseline shows no wetting pattern to estimate the unsprayed canopy
     /// from): the effect maps are then empty and the row is `not_judgeable`.
     pub not_judgeable: Option<String>,
+    /// With a clear run: per panorama row, the unsprayed level left in the
+    /// (baseline, inspection) effect maps that the row's along-row wetting
+    /// pattern shows (see [`RowEffects::pattern_corrected`]), subtracted from
+    /// both maps; `None`: the mapped clear run is taken as it is.
+    pub(super) dry_offset: Option<(Vec<f32>, Vec<f32>)>,
 }
 
 impl RowEffects {
@@ -157,6 +163,92 @@ impl RowEffects {
     pub(super) fn smoothed_baseline(&self, sign: f32, r_smooth: usize) -> Array2<f32> {
         box_mean(self.d_baseline.view(), r_smooth, r_smooth).mapv(|v| sign * v)
     }
+
+    /// The unsprayed level left at panorama row `y` of the (baseline,
+    /// inspection) effect maps (0 without a pattern correction).
+    pub(super) fn offset_at(&self, y: usize) -> (f32, f32) {
+        self.dry_offset
+            .as_ref()
+            .map_or((0.0, 0.0), |(b, i)| (b[y], i[y]))
+    }
+
+    /// These effects (a row with a clear run) with the unsprayed level that
+    /// the mapped clear run leaves in them removed, as the row's own wetting
+    /// pattern shows it; `None` when the row has no clear run, is corrected
+    /// already, or either run shows no wetting pattern.
+    ///
+    /// # Physics
+    /// The clear run is mapped into a sprayed run's grey units on sky and
+    /// ground only, so a camera response that the automatic gain changed
+    /// between the runs in a way the map does not model (plateau histogram
+    /// equalisation: the sprayed canopy's own histogram reshapes the grey map)
+    /// misplaces the mid-grey canopy by an unknown amount, which the effect
+    /// maps carry as a uniform false spray effect (or hide the true one). The
+    /// spray's own effect is not uniform: along the row it follows the
+    /// emitters (strongest in front of a unit, about a third half-way between
+    /// units). Each panorama row of an effect map is therefore fitted, exactly
+    /// as the baseline of a row without a clear run is ([`noclear`]), as
+    /// `level + A * comb(x)`; the level is what the mapping left, and is
+    /// subtracted. A faulty emitter of the inspection is an outlier of that
+    /// robust fit.
+    pub(super) fn pattern_corrected(&self, input: &RowInput<'_>) -> Option<Self> {
+        if self.dry_offset.is_some() || self.dry_level.is_some() || input.clear.is_none() {
+            return None;
+        }
+        let geo = ZoneGeometry::of(input.kind);
+        let nominal = input.nominal_columns();
+        let fit = |d: &Array2<f32>| {
+            noclear::dry_reference(d.view(), geo, input.ft_per_px, &nominal).map(|r| {
+                r.level
+                    .into_iter()
+                    .map(|v| if v.is_finite() { v } else { 0.0 })
+                    .collect::<Vec<f32>>()
+            })
+        };
+        let off_b = fit(&self.d_baseline)?;
+        let off_i = fit(&self.d_inspection)?;
+        let mut out = self.clone();
+        for ((y, _), v) in out.d_baseline.indexed_iter_mut() {
+            *v -= off_b[y];
+        }
+        for ((y, _), v) in out.d_inspection.indexed_iter_mut() {
+            *v -= off_i[y];
+        }
+        let reading = canopy_polarity(input, &out.d_baseline).ok()?;
+        out.snr = reading.snr(self.noise_baseline);
+        out.polarity = PolarityEstimate {
+            polarity: reading.polarity,
+            confidence: snr_confidence(out.snr) * FALLBACK_CONFIDENCE,
+        };
+        out.warnings.retain(|w| !w.starts_with(WEAK_EFFECT_PREFIX));
+        out.warnings.push(format!(
+            "the clear run's canopy level, mapped on sky and ground, disagreed with the \
+             baseline's along-row wetting pattern (the camera's response changed between \
+             the runs): the unsprayed level was taken from the pattern (canopy between the \
+             emitters' wetting); baseline offset {:.1}, inspection offset {:.1} grey",
+            middle_median(&off_b),
+            middle_median(&off_i)
+        ));
+        out.warnings
+            .extend(weak_effect_warning(out.polarity.confidence, out.snr));
+        out.dry_offset = Some((off_b, off_i));
+        Some(out)
+    }
+}
+
+/// The median of the finite, non-zero values of `v`'s middle tenths (0 when none).
+fn middle_median(v: &[f32]) -> f64 {
+    let idx: Vec<usize> = (0..v.len()).collect();
+    if idx.is_empty() {
+        return 0.0;
+    }
+    let (lo, hi) = middle_rows(&idx);
+    let mut m: Vec<f64> = v[lo..hi]
+        .iter()
+        .filter(|x| x.is_finite() && **x != 0.0)
+        .map(|&x| f64::from(x))
+        .collect();
+    median(&mut m, NearestRank).unwrap_or(0.0)
 }
 
 /// A run's difference from a mapped reference run.
@@ -344,13 +436,12 @@ fn snr_confidence(snr: f64) -> f64 {
 
 /// The warning for a baseline whose spray hardly shows.
 fn weak_effect_warning(confidence: f64, snr: f64) -> Option<String> {
-    (confidence < WEAK_EFFECT_CONFIDENCE).then(|| {
-        format!(
-            "the baseline spray barely changed the canopy temperature (effect {snr:.1} x noise); \
-             faults may be missed"
-        )
-    })
+    (confidence < WEAK_EFFECT_CONFIDENCE)
+        .then(|| format!("{WEAK_EFFECT_PREFIX} (effect {snr:.1} x noise); faults may be missed"))
 }
+
+/// How the weak-effect warning starts.
+const WEAK_EFFECT_PREFIX: &str = "the baseline spray barely changed the canopy temperature";
 
 /// Normalises the runs of a row against its clear run and reads the row's spray polarity.
 ///
@@ -400,7 +491,7 @@ pub fn row_effects(input: &RowInput<'_>) -> Result<RowEffects, Error> {
     let confidence = snr_confidence(snr);
     let mut warnings = Vec::new();
     warnings.extend(weak_effect_warning(confidence, snr));
-    Ok(RowEffects {
+    let effects = RowEffects {
         d_baseline: base.difference,
         map_baseline: base.map,
         map_inspection: insp.map,
@@ -414,7 +505,20 @@ pub fn row_effects(input: &RowInput<'_>) -> Result<RowEffects, Error> {
         warnings,
         dry_level: None,
         not_judgeable: None,
-    })
+        dry_offset: None,
+    };
+    // The mapped clear run is trusted unless the row's own wetting pattern
+    // contradicts it: the pattern reads the other spray direction, or it finds
+    // a spray that the mapped canopy level hides.
+    match effects.pattern_corrected(input) {
+        Some(c)
+            if c.polarity.polarity != effects.polarity.polarity
+                || (effects.snr < MIN_JUDGEABLE_SNR && c.snr >= MIN_JUDGEABLE_SNR) =>
+        {
+            Ok(c)
+        }
+        _ => Ok(effects),
+    }
 }
 
 /// [`row_effects`] of a row flown without a clear run: the unsprayed
@@ -483,6 +587,7 @@ fn row_effects_without_clear(input: &RowInput<'_>) -> Result<RowEffects, Error> 
         warnings,
         dry_level: Some(dry.level),
         not_judgeable: None,
+        dry_offset: None,
     })
 }
 
@@ -504,6 +609,7 @@ fn unjudgeable_effects(input: &RowInput<'_>, reason: &str) -> RowEffects {
         warnings: Vec::new(),
         dry_level: None,
         not_judgeable: Some(reason.to_string()),
+        dry_offset: None,
     }
 }
 

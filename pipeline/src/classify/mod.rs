@@ -285,9 +285,34 @@ fn middle_rows(rows: &[usize]) -> (usize, usize) {
 /// shows no sprayed canopy band) is classified `not_judgeable` with the
 /// reason, every emitter `inconclusive`: never a failed row.
 ///
+/// A row with a clear run that is not judgeable as the clear run maps it is
+/// classified again with the unsprayed level its own wetting pattern shows
+/// (see [`RowEffects`]' pattern correction: an automatic-gain response
+/// change can misplace the mapped canopy by more than the spray's effect),
+/// and that classification is kept when it can be judged.
+///
 /// # Errors
 /// None today; the `Result` is kept for input the stages may refuse.
 pub fn classify_row(
+    input: &RowInput<'_>,
+    effects: &RowEffects,
+    polarity: SprayPolarity,
+    cfg: &ClassifierConfig,
+) -> Result<RowClassification, Error> {
+    let first = classify_with(input, effects, polarity, cfg)?;
+    if first.verdict == Verdict::NotJudgeable && effects.not_judgeable.is_none() {
+        if let Some(corrected) = effects.pattern_corrected(input) {
+            let second = classify_with(input, &corrected, polarity, cfg)?;
+            if second.verdict == Verdict::Judged {
+                return Ok(second);
+            }
+        }
+    }
+    Ok(first)
+}
+
+/// [`classify_row`] with the given effects, no second try.
+fn classify_with(
     input: &RowInput<'_>,
     effects: &RowEffects,
     polarity: SprayPolarity,

@@ -153,13 +153,14 @@ pub(super) fn realign(
                 let sb = best_shift(&hp_i, &hp_b, (xa, xb), rows);
                 let sc = best_shift(&hp_i, &hp_c, (xa, xb), rows);
                 for y in 0..h {
+                    let (ob, oi) = effects.offset_at(y);
                     for x in xa..xb {
                         let (yi, xi) = (y as i64, x as i64);
                         let c = at(&clear, yi + sc.1, xi + sc.0);
                         let b = at(&input.baseline, yi + sb.1, xi + sb.0);
                         let i = input.inspection[(y, x)];
-                        d_b[(y, x)] = b - mb.apply(c);
-                        d_i[(y, x)] = i - mi.apply(c);
+                        d_b[(y, x)] = b - mb.apply(c) - ob;
+                        d_i[(y, x)] = i - mi.apply(c) - oi;
                     }
                 }
             }
