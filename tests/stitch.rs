@@ -21,12 +21,10 @@ fn sweep(dir: &Path, name: &str, frames: usize) -> std::path::PathBuf {
     path
 }
 
-#[test]
-fn writes_panorama_png_tiff_and_frames_json() {
-    let dir = tempfile::tempdir().unwrap();
-    let video = sweep(dir.path(), "row.mp4", 240);
-    let out = dir.path().join("out");
-    let stdout = util::run_ok(&[
+/// `orchard stitch VIDEO --out OUT` at the renderer's 20 ft standoff and 45 deg
+/// field of view, with `extra` arguments; returns stdout.
+fn stitch_scaled(video: &Path, out: &Path, extra: &[&str]) -> String {
+    let mut args = vec![
         "stitch",
         video.to_str().unwrap(),
         "--out",
@@ -35,8 +33,17 @@ fn writes_panorama_png_tiff_and_frames_json() {
         "20",
         "--hfov-deg",
         "45",
-        "--json",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    util::run_ok(&args)
+}
+
+#[test]
+fn writes_panorama_png_tiff_and_frames_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let video = sweep(dir.path(), "row.mp4", 240);
+    let out = dir.path().join("out");
+    let stdout = stitch_scaled(&video, &out, &["--json"]);
     let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(summary["frames"], 240);
 
@@ -229,16 +236,7 @@ fn interval_sampled_rendered_passes_meet_the_video_targets() {
             let kept_video = dir.path().join(format!("kept-{speed}-{every}.mp4"));
             let kept = interval_sample(&flight.join("A-inspection.mp4"), every, &kept_video);
             let out = dir.path().join(format!("out-{speed}-{every}"));
-            util::run_ok(&[
-                "stitch",
-                kept_video.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-                "--standoff-ft",
-                "20",
-                "--hfov-deg",
-                "45",
-            ]);
+            stitch_scaled(&kept_video, &out, &[]);
             let row_ft: Vec<f64> = kept.iter().map(|&i| truth_ft[i]).collect();
             let step_frac = (row_ft[1] - row_ft[0]).abs() / (336.0 * 0.049_311);
             let (max_ft, scale, placed) = score_against_truth(&out, &row_ft);

@@ -1086,21 +1086,13 @@ pub fn render_flight(
                 clock_s,
                 rseed ^ *run as u64,
             );
-            std::fs::write(out_dir.join(&srt_file), srt)?;
+            std::fs::write(out_dir.join(&srt_file), &srt)?;
             files.push(srt_file);
             if *run == Run::Inspection && k == 0 {
                 flown_at = Some(place.timestamp(clock_s, false));
             }
             if *run == Run::Inspection && config.rgb {
                 // The visible-light video is the same pass: the same telemetry.
-                let srt = srt_for(
-                    track,
-                    &geo_rows[k],
-                    config,
-                    &place,
-                    clock_s,
-                    rseed ^ *run as u64,
-                );
                 let rgb_srt = srt_name(row_id, "rgb");
                 std::fs::write(out_dir.join(&rgb_srt), srt)?;
                 files.push(rgb_srt);

@@ -333,19 +333,9 @@ pub fn check_kml(text: &str) -> Result<KmlSummary, KmlError> {
                 push_text(&mut stack, &c.into_inner())?;
             }
             Event::GeneralRef(r) => {
-                let ch = if r.is_char_ref() {
-                    r.resolve_char_ref().map_err(|e| KmlError {
-                        message: format!("bad character reference: {e}"),
-                    })?
-                } else {
-                    match r.xml10_content().as_ref() {
-                        "amp" => Some('&'),
-                        "lt" => Some('<'),
-                        "gt" => Some('>'),
-                        "quot" => Some('"'),
-                        "apos" => Some('\''),
-                        other => return fail(format!("undefined entity &{other};")),
-                    }
+                let ch = match resolve_general_ref(&r) {
+                    Ok(c) => c,
+                    Err(message) => return fail(message),
                 };
                 if let Some(c) = ch {
                     push_text(&mut stack, &c.to_string())?;
@@ -445,6 +435,45 @@ fn close(
         parse_coordinates(text)?;
     }
     Ok(())
+}
+
+/// The character an XML general reference stands for: a character reference
+/// (`&#38;`, `&#x26;`) or one of XML 1.0's five predefined entities (`&amp;`
+/// and so on); `Ok(None)` when a character reference names no character.
+/// quick-xml reports references as events and leaves them to the reader.
+///
+/// ```
+/// let mut r = quick_xml::Reader::from_str("<a>&amp;&#x3C;</a>");
+/// let mut out = String::new();
+/// loop {
+///     match r.read_event()? {
+///         quick_xml::events::Event::GeneralRef(g) => {
+///             out.extend(orchard_formats::kml_check::resolve_general_ref(&g)?)
+///         }
+///         quick_xml::events::Event::Eof => break,
+///         _ => {}
+///     }
+/// }
+/// assert_eq!(out, "&<");
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+///
+/// # Errors
+/// A message naming a bad character reference or an undefined entity.
+pub fn resolve_general_ref(r: &quick_xml::events::BytesRef<'_>) -> Result<Option<char>, String> {
+    if r.is_char_ref() {
+        return r
+            .resolve_char_ref()
+            .map_err(|e| format!("bad character reference: {e}"));
+    }
+    match r.xml10_content().as_ref() {
+        "amp" => Ok(Some('&')),
+        "lt" => Ok(Some('<')),
+        "gt" => Ok(Some('>')),
+        "quot" => Ok(Some('"')),
+        "apos" => Ok(Some('\'')),
+        other => Err(format!("undefined entity &{other};")),
+    }
 }
 
 #[cfg(test)]

@@ -170,19 +170,7 @@ pub fn parse(text: &str, file: &str) -> Result<Element, Error> {
                 }
             }
             Event::GeneralRef(r) => {
-                let ch = if r.is_char_ref() {
-                    r.resolve_char_ref()
-                        .map_err(|e| err(format!("bad character reference: {e}")))?
-                } else {
-                    match r.xml10_content().as_ref() {
-                        "amp" => Some('&'),
-                        "lt" => Some('<'),
-                        "gt" => Some('>'),
-                        "quot" => Some('"'),
-                        "apos" => Some('\''),
-                        other => return Err(err(format!("undefined entity &{other};"))),
-                    }
-                };
+                let ch = orchard_formats::kml_check::resolve_general_ref(&r).map_err(err)?;
                 if let (Some(top), Some(c)) = (stack.last_mut(), ch) {
                     top.text.push(c);
                 }

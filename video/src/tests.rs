@@ -142,19 +142,26 @@ fn flat_frames_come_back_within_one_grey_level() -> TestResult {
     Ok(())
 }
 
+/// The flat colour frames of the RGB tests, one a colour.
+const COLOURS: [[u8; 3]; 4] = [[255, 0, 0], [0, 255, 0], [0, 0, 255], [200, 120, 40]];
+
+/// Writes [`COLOURS`] as 32x16 flat RGB frames (CRF 0); returns the frames written.
+fn write_flat_colours(path: &std::path::Path) -> Result<u64, Box<dyn std::error::Error>> {
+    let mut w = Mp4Writer::create_with_crf(path, 32, 16, FrameKind::Rgb, 0)?;
+    for c in COLOURS {
+        let rgb: Vec<u8> = std::iter::repeat_n(c, 32 * 16).flatten().collect();
+        w.push(&rgb)?;
+    }
+    Ok(w.finish()?)
+}
+
 #[test]
 fn rgb_frames_follow_bt601_luma() -> TestResult {
     let dir = tempfile::tempdir()?;
     let path = dir.path().join("rgb.mp4");
-    let colours = [[255u8, 0, 0], [0, 255, 0], [0, 0, 255], [200, 120, 40]];
-    let mut w = Mp4Writer::create_with_crf(&path, 32, 16, FrameKind::Rgb, 0)?;
-    for c in colours {
-        let rgb: Vec<u8> = std::iter::repeat_n(c, 32 * 16).flatten().collect();
-        w.push(&rgb)?;
-    }
-    assert_eq!(w.finish()?, 4);
+    assert_eq!(write_flat_colours(&path)?, 4);
     let mut r = FrameReader::open(&path)?;
-    for c in colours {
+    for c in COLOURS {
         let f = r.next_frame()?.ok_or("frame missing")?;
         let mean = f.data.iter().map(|&v| f64::from(v)).sum::<f64>() / f.data.len() as f64;
         assert!(
@@ -172,17 +179,11 @@ fn rgb_frames_follow_bt601_luma() -> TestResult {
 fn rgb_frames_come_back_in_colour() -> TestResult {
     let dir = tempfile::tempdir()?;
     let path = dir.path().join("rgb.mp4");
-    let colours = [[255u8, 0, 0], [0, 255, 0], [0, 0, 255], [200, 120, 40]];
-    let mut w = Mp4Writer::create_with_crf(&path, 32, 16, FrameKind::Rgb, 0)?;
-    for c in colours {
-        let rgb: Vec<u8> = std::iter::repeat_n(c, 32 * 16).flatten().collect();
-        w.push(&rgb)?;
-    }
-    w.finish()?;
+    write_flat_colours(&path)?;
     let first = first_frame_rgb(&path)?;
     assert_eq!((first.index, first.width, first.height), (0, 32, 16));
     let mut r = FrameReader::open(&path)?;
-    for c in colours {
+    for c in COLOURS {
         let f = r.next_rgb_frame()?.ok_or("frame missing")?;
         assert_eq!(f.data.len(), 32 * 16 * 3);
         for (ch, &want) in c.iter().enumerate() {
