@@ -320,19 +320,23 @@ pub struct ShippedTable {
     pub fault: &'static [(f64, f64)],
 }
 
-// Fitted on every family of the sweep by (pipeline/README.md, "Transfer across
-// scene families", for the sweep's command, seeds and commit):
-//   cargo run -p orchard-datasets --example calibrate -- /tmp/lofo/final
-// Empty: the identity (raw scores), until the sweep has been fitted.
+// Fitted on the development sweep of every family (orchard, trellis, drift;
+// seeds 601-604, 30 ft rows, hadar-hot, clean and spinner-cold; 36 flights, 127
+// ok calls and 23 fault calls; pipeline/README.md, "Transfer across scene
+// families", has the commands) by
+//   cargo run -p orchard-datasets --example calibrate -- /tmp/cls/devA
+// Too few calls of each fault kind (under MIN_CALLS_PER_KIND) for their own
+// curves: every fault call uses the pooled fault curve. Checked leave one
+// family out on seeds 801-805, which no fit used (same README section).
 /// The calibration `orchard inspect` applies: the worst family's, fitted on
-/// every scene family of the sweep (the command that printed it is in the
-/// comment above it).
+/// every scene family of the development sweep (the command that printed it
+/// is in the comment above it).
 pub const SHIPPED: ShippedTable = ShippedTable {
-    ok: &[],
+    ok: &[(0.6873, 0.9853)],
     plug: &[],
     partial_plug: &[],
     gusher: &[],
-    fault: &[],
+    fault: &[(0.6726, 0.3429), (0.8742, 0.4000), (0.9842, 0.5714)],
 };
 
 impl ShippedTable {

@@ -300,12 +300,13 @@ pub fn classify_row(
     cfg: &ClassifierConfig,
 ) -> Result<RowClassification, Error> {
     let first = classify_with(input, effects, polarity, cfg)?;
-    if first.verdict == Verdict::NotJudgeable && effects.not_judgeable.is_none() {
-        if let Some(corrected) = effects.pattern_corrected(input) {
-            let second = classify_with(input, &corrected, polarity, cfg)?;
-            if second.verdict == Verdict::Judged {
-                return Ok(second);
-            }
+    if first.verdict == Verdict::NotJudgeable
+        && effects.not_judgeable.is_none()
+        && let Some(corrected) = effects.pattern_corrected(input)
+    {
+        let second = classify_with(input, &corrected, polarity, cfg)?;
+        if second.verdict == Verdict::Judged {
+            return Ok(second);
         }
     }
     Ok(first)

@@ -352,8 +352,10 @@ fn without_clear_run_scores_and_confidence_are_lower() -> Result<(), Error> {
     assert!(!fx_c.is_fallback() && fx_n.is_fallback());
     assert!(fx_n.polarity.confidence < fx_c.polarity.confidence);
     assert!(!c_c.warnings.iter().any(|w| w.starts_with("no clear run")));
+    // The reported score is the shipped calibration (monotone) of the raw one.
     for r in &c_n.emitters {
-        assert!(r.score <= 0.5 + 0.5 * FALLBACK_SCORE_SCALE + 1e-12, "{r:?}");
+        let bound = super::calibrate::calibrated_score(r.status, 0.5 + 0.5 * FALLBACK_SCORE_SCALE);
+        assert!(r.score <= bound + 1e-12, "{r:?}");
     }
     Ok(())
 }
