@@ -615,3 +615,75 @@ fn real_hit_uav_folders_stitch_from_the_cli() {
         );
     }
 }
+
+/// DJI's Thermal SDK loaded at run time (issue 13.1): `ORCHARD_DJI_TSDK`
+/// names a `libdirp.so`. The real SDK cannot be shipped, so the test builds
+/// a stand-in with DJI's C entry points (`tests/fixtures/dirp_stub.c`: t =
+/// 0.01 x counts - 20 deg C, not DJI's calibration) and checks that orchard
+/// calls it and uses its temperatures; a library whose temperatures fall as
+/// the counts rise, or a path that is no library, leaves the file in raw
+/// counts with a warning naming the file and the reason.
+#[test]
+fn dji_thermal_sdk_is_loaded_at_run_time_and_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let lib = d.join("libdirp.so");
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/dirp_stub.c");
+    let cc = std::process::Command::new("cc")
+        .args(["-shared", "-fPIC", "-O1", "-o"])
+        .arg(&lib)
+        .arg(&src)
+        .output()
+        .expect("cc (build-essential, scripts/install-deps.sh)");
+    assert!(
+        cc.status.success(),
+        "{}",
+        String::from_utf8_lossy(&cc.stderr)
+    );
+    let frames = pass();
+    let raw: Vec<u16> = frames[0].iter().map(|&c| counts(c)).collect();
+    let good = d.join("DJI_0001_R.JPG");
+    std::fs::write(&good, dji_rjpeg(&raw)).unwrap();
+    let mut flipped = raw.clone();
+    flipped[0] = 0xBEEF;
+    let bad = d.join("DJI_0002_R.JPG");
+    std::fs::write(&bad, dji_rjpeg(&flipped)).unwrap();
+    let radiometry = |file: &Path, sdk: &Path| {
+        let o = util::orchard()
+            .env("ORCHARD_DJI_TSDK", sdk)
+            .args(["radiometry", s(file), "--out", s(&d.join("t.tiff"))])
+            .args(["--unit", "degC", "--json"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "{err}");
+        let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+        (v, err)
+    };
+    let (v, err) = radiometry(&good, &lib);
+    assert_eq!(v["unit"], "degC", "{err}");
+    let want = |c: u16| 0.01 * f64::from(c) - 20.0;
+    let (lo, hi) = (
+        want(*raw.iter().min().unwrap()),
+        want(*raw.iter().max().unwrap()),
+    );
+    assert!((v["min"].as_f64().unwrap() - lo).abs() < 1e-3, "{v}");
+    assert!((v["max"].as_f64().unwrap() - hi).abs() < 1e-3, "{v}");
+    assert!(!err.contains("raw counts"), "{err}");
+    // Temperatures that fall with the counts: refused, raw counts kept.
+    let (v, err) = radiometry(&bad, &lib);
+    assert_eq!(v["unit"], "raw_counts");
+    assert!(
+        err.contains("DJI_0002_R.JPG") && err.contains("do not rise with the raw counts"),
+        "{err}"
+    );
+    // A path that is no library.
+    let (v, err) = radiometry(&good, &d.join("missing.so"));
+    assert_eq!(v["unit"], "raw_counts");
+    assert!(
+        err.contains("DJI_0001_R.JPG")
+            && err.contains("missing.so")
+            && err.contains("cannot be used"),
+        "{err}"
+    );
+}

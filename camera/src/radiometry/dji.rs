@@ -12,17 +12,17 @@
 //!
 //! The counts are monotonic in scene radiance, but their calibration to
 //! temperature lives in DJI's Thermal SDK (`libdirp`), which cannot be
-//! shipped; without it the frame stays in raw counts. A future version may
-//! load the SDK at run time from the path in the environment variable
-//! [`DJI_TSDK_ENV`]; today that variable only changes the warning.
+//! shipped; without it the frame stays in raw counts. With the environment
+//! variable [`DJI_TSDK_ENV`] naming the SDK's `libdirp.so`, the SDK is loaded
+//! at run time and gives the temperatures ([`super::dji_sdk`]).
 
 use std::path::Path;
 
 use crate::Error;
 use crate::jpeg::Segments;
 
-/// Environment variable that will name DJI's Thermal SDK library
-/// (`libdirp.so`) for run-time loading. Not loaded yet: see the module docs.
+/// Environment variable naming DJI's Thermal SDK library (`libdirp.so`,
+/// with the `libv_*.so` it loads beside it), loaded at run time.
 pub const DJI_TSDK_ENV: &str = "ORCHARD_DJI_TSDK";
 
 /// Sensor sizes tried when the raw byte count matches neither the preview

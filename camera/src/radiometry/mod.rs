@@ -21,6 +21,7 @@
 //! The file does not say which, so the caller chooses (the manifest does).
 
 pub mod dji;
+pub mod dji_sdk;
 pub mod flir;
 
 use std::io::Cursor;
@@ -426,19 +427,36 @@ fn read_jpeg(
     }
     if dji::looks_dji(&segs, bytes.len()) {
         let d = dji::read(&segs, path)?;
-        match std::env::var_os(dji::DJI_TSDK_ENV) {
-            Some(p) => warnings.push(format!(
-                "{}: {}={} is set, but loading DJI's Thermal SDK at run time is not implemented yet: values are raw counts",
-                path.display(),
-                dji::DJI_TSDK_ENV,
-                PathBuf::from(p).display()
-            )),
-            None => warnings.push(format!(
-                "{}: DJI R-JPEG: values are raw counts (monotonic in radiance); DJI's Thermal SDK is needed for temperatures",
-                path.display()
-            )),
-        }
-        let data = d.raw.iter().map(|&v| f32::from(v)).collect();
+        let sdk = std::env::var_os(dji::DJI_TSDK_ENV).map(PathBuf::from);
+        let measured = match &sdk {
+            Some(p) => match dji_sdk::temperatures_c(p, bytes, &d.raw, d.width, d.height) {
+                Ok(t) => Some(t),
+                Err(e) => {
+                    warnings.push(format!(
+                        "{}: {}={}: {e}; values are raw counts",
+                        path.display(),
+                        dji::DJI_TSDK_ENV,
+                        p.display()
+                    ));
+                    None
+                }
+            },
+            None => {
+                warnings.push(format!(
+                    "{}: DJI R-JPEG: values are raw counts (monotonic in radiance); set {} to DJI's Thermal SDK libdirp.so for temperatures",
+                    path.display(),
+                    dji::DJI_TSDK_ENV
+                ));
+                None
+            }
+        };
+        let (data, unit) = match measured {
+            Some(t) => (t, Unit::DegC),
+            None => (
+                d.raw.iter().map(|&v| f32::from(v)).collect(),
+                Unit::RawCounts,
+            ),
+        };
         let preview = d.preview.filter(|&p| p != (d.width, d.height));
         return Ok(RadiometricFrame {
             source: path.to_path_buf(),
@@ -446,7 +464,7 @@ fn read_jpeg(
             height: d.height,
             data,
             raw: Some(d.raw),
-            unit: Unit::RawCounts,
+            unit,
             format: Format::Dji,
             camera: exif_camera,
             parameters: Parameters {
