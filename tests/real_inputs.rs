@@ -466,8 +466,8 @@ fn bad_stills_give_clear_errors_or_warnings() {
     // A still of another size in a run.
     let mixed = d.join("mixed");
     std::fs::create_dir_all(&mixed).unwrap();
-    for k in 0..3 {
-        let f: Vec<u16> = frames[k].iter().map(|&c| counts(c)).collect();
+    for (k, frame) in frames.iter().take(3).enumerate() {
+        let f: Vec<u16> = frame.iter().map(|&c| counts(c)).collect();
         image::ImageBuffer::<image::Luma<u16>, _>::from_raw(W as u32, H as u32, f)
             .unwrap()
             .save(mixed.join(format!("f{k}.png")))
