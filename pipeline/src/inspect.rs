@@ -336,11 +336,23 @@ fn prepare_row(
         expected_palette: Some(Palette::Grey),
         check_video_palette: true,
     };
+    // The visible-light video is colour by nature: its luma is used, no
+    // thermal palette is looked for.
+    let visible_opts = SourceOptions {
+        expected_palette: None,
+        check_video_palette: false,
+        ..source_opts.clone()
+    };
     let stitch = |video: &Path, run: &'static str| {
         let path = Manifest::resolve(manifest_path, video);
         let task = progress.task(&format!("row {} {run}", row.id));
         let cb = |done: u64, total: u64| task.update(done, total);
-        stitch_path(&path, &stitch_cfg, &source_opts, &cb)
+        let opts = if run == "rgb" {
+            &visible_opts
+        } else {
+            &source_opts
+        };
+        stitch_path(&path, &stitch_cfg, opts, &cb)
             .map_err(|e| format!("{run} video {}: {e}", video.display()))
     };
     // The runs are stitched at the same time, each on its own thread: each
