@@ -358,3 +358,101 @@ fn demo_imports_its_flight_and_puts_its_five_faults_on_the_map() {
     );
     assert!(stdout.contains("5 fault(s) on the map"), "{stdout}");
 }
+
+/// Every frame of the grey video `src` through `palette`'s colour ramp as an
+/// RGB PNG still `dst/f%04d.png` (what a camera set to that palette saves).
+fn recolour_to_stills(src: &Path, dst: &Path, palette: orchard_camera::palette::Palette) {
+    std::fs::create_dir_all(dst).expect("folder");
+    let mut reader = orchard_pipeline::video::FrameReader::open(src).expect("the video opens");
+    while let Some(f) = reader.next_frame().expect("decodes") {
+        let rgb: Vec<u8> = f
+            .data
+            .iter()
+            .flat_map(|&g| palette.color(f64::from(g) / 255.0))
+            .collect();
+        image::RgbImage::from_raw(f.width as u32, f.height as u32, rgb)
+            .expect("frame size")
+            .save(dst.join(format!("f{:04}.png", f.index)))
+            .expect("png written");
+    }
+}
+
+/// A flight saved as ironred stills (issue 13.2): every frame of a rendered
+/// flight's three runs through the ironred ramp. With `palette = "ironred"`
+/// in the manifest it gives the grey video flight's fault calls and spray
+/// direction; with `palette = "white-hot"` the row fails with a palette
+/// mismatch naming the still and the palette found (exit 3).
+#[cfg(feature = "camera")]
+#[test]
+fn an_ironred_flight_inspects_like_the_grey_one_and_a_wrong_palette_is_an_error() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let flight = tmp.path().join("flight");
+    util::render("hadar-hot", 31, 24.0, &flight, &[]);
+    let grey = inspect_ok(&flight, &tmp.path().join("grey"));
+    let mut text = std::fs::read_to_string(flight.join("flight.toml")).expect("flight.toml");
+    for run in ["clear", "baseline", "inspection"] {
+        recolour_to_stills(
+            &flight.join(format!("A-{run}.mp4")),
+            &flight.join(format!("{run}-ironred")),
+            orchard_camera::palette::Palette::IronRed,
+        );
+        text = text.replace(&format!("\"A-{run}.mp4\""), &format!("\"{run}-ironred\""));
+    }
+    assert!(text.contains("palette = \"white-hot\""), "{text}");
+    let wrong = flight.join("wrong.toml");
+    std::fs::write(&wrong, &text).expect("write");
+    let colour = flight.join("ironred.toml");
+    std::fs::write(
+        &colour,
+        text.replace("palette = \"white-hot\"", "palette = \"ironred\""),
+    )
+    .expect("write");
+    let out = tmp.path().join("ironred");
+    run_ok(&[
+        "inspect",
+        colour.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("json"))
+            .expect("report.json");
+    let faults = |r: &Value| -> Vec<(String, String)> {
+        r["rows"][0]["emitters"]
+            .as_array()
+            .expect("emitters")
+            .iter()
+            .filter(|e| !matches!(e["status"].as_str(), Some("ok" | "inconclusive")))
+            .map(|e| (e["id"].to_string(), e["status"].to_string()))
+            .collect()
+    };
+    assert!(!faults(&grey).is_empty(), "the grey flight has faults");
+    assert_eq!(
+        faults(&report),
+        faults(&grey),
+        "{:#}",
+        report["rows"][0]["warnings"]
+    );
+    assert_eq!(report["spray_polarity"], grey["spray_polarity"]);
+    let w = tmp.path().join("w");
+    let o = run(&[
+        "inspect",
+        wrong.to_str().expect("utf-8"),
+        "--out",
+        w.to_str().expect("utf-8"),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(w.join("report.json")).expect("json"))
+            .expect("report.json");
+    // A failed row: no emitters, the reason as its warning.
+    assert_eq!(r["rows"][0]["emitters"], serde_json::json!([]));
+    let why = r["rows"][0]["warnings"].to_string();
+    assert!(
+        why.contains("palette mismatch")
+            && why.contains("the ironred palette")
+            && why.contains("f0000.png"),
+        "{why} / {err}"
+    );
+}

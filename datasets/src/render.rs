@@ -684,9 +684,10 @@ impl Agc {
         let lut: Vec<u8> = (0..=STEPS)
             .map(|k| {
                 let g = (255.0 * (k as f64 / STEPS as f64).powf(self.gamma)).round() as u8;
-                match self.palette {
-                    Palette::WhiteHot => g,
-                    Palette::BlackHot => 255 - g,
+                if self.palette == Palette::BlackHot {
+                    255 - g
+                } else {
+                    g
                 }
             })
             .collect();
@@ -738,9 +739,10 @@ impl Agc {
             let a = f - i as f64;
             let g = (map[i] + a * (map[i + 1] - map[i])).clamp(0.0, 1.0);
             let v = (255.0 * g).round() as u8;
-            *o = match self.palette {
-                Palette::WhiteHot => v,
-                Palette::BlackHot => 255 - v,
+            *o = if self.palette == Palette::BlackHot {
+                255 - v
+            } else {
+                v
             };
         }
         *smoothed = Some(map);
@@ -852,7 +854,7 @@ fn row_id(k: usize) -> String {
 /// `progress.update(done, total)` is called as frames are written.
 ///
 /// # Errors
-/// [`Error::InvalidOption`] for a bad length, standoff, speed, row count or
+/// [`Error::InvalidOption`] for a colour palette, a bad length, standoff, speed, row count or
 /// family, [`Error::Video`] for encoder failures, [`Error::Io`] for file errors.
 pub fn render_flight(
     scenario: &Scenario,
@@ -868,6 +870,14 @@ pub fn render_flight(
         return Err(Error::InvalidOption {
             message: format!(
                 "--length-ft {length_ft} is longer than the 5000 ft this renderer supports"
+            ),
+        });
+    }
+    if config.palette.is_colour() {
+        return Err(Error::InvalidOption {
+            message: format!(
+                "palette {:?}: the renderer writes grey video (white-hot or black-hot)",
+                config.palette
             ),
         });
     }

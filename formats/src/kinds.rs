@@ -6,7 +6,10 @@ use serde::{Deserialize, Serialize};
 /// Feet in one metre.
 pub const FT_PER_M: f64 = 1.0 / 0.3048;
 
-/// The thermal palette of the video.
+/// The thermal palette of the video: grey (`white-hot`, `black-hot`) or one
+/// of the colour palettes `orchard` can invert (`ironred`, `rainbow`,
+/// `turbo`; `orchard_camera::palette` holds their ramps). Colour frames are
+/// inverted to a grey scale on which hotter is brighter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Palette {
@@ -14,6 +17,27 @@ pub enum Palette {
     WhiteHot,
     /// Hotter is darker.
     BlackHot,
+    /// Iron / Ironred (DJI "Ironred", FLIR "Iron"): black, purple, red,
+    /// orange, yellow, white.
+    #[serde(rename = "ironred")]
+    IronRed,
+    /// Blue-to-red hue sweep.
+    Rainbow,
+    /// Google's Turbo colormap.
+    Turbo,
+}
+
+impl Palette {
+    /// Whether hotter reads brighter once the frames are grey (white-hot, and
+    /// every colour palette after inversion).
+    pub fn hot_is_bright(self) -> bool {
+        self != Palette::BlackHot
+    }
+
+    /// Whether the frames are in a colour palette.
+    pub fn is_colour(self) -> bool {
+        matches!(self, Palette::IronRed | Palette::Rainbow | Palette::Turbo)
+    }
 }
 
 /// The emitter type of a row.

@@ -195,9 +195,10 @@ impl BandMeasure {
         for (v, r) in raw.iter_mut().enumerate() {
             let row = &frame.data[v * w + c0..v * w + c0 + keep];
             let mean = row.iter().map(|&p| f64::from(p)).sum::<f64>() / keep as f64;
-            *r = match self.cfg.palette {
-                Palette::WhiteHot => mean,
-                Palette::BlackHot => 255.0 - mean,
+            *r = if self.cfg.palette.hot_is_bright() {
+                mean
+            } else {
+                255.0 - mean
             };
         }
         let s = self.cfg.smooth_rows;
@@ -492,9 +493,10 @@ mod tests {
                     190.0
                 };
                 let g = (warmth + rng.random_range(-4.0..4.0)).clamp(0.0, 255.0);
-                data.push(match palette {
-                    Palette::WhiteHot => g as u8,
-                    Palette::BlackHot => 255 - g as u8,
+                data.push(if palette.hot_is_bright() {
+                    g as u8
+                } else {
+                    255 - g as u8
                 });
             }
         }

@@ -307,6 +307,18 @@ fn mismatch(run: &str, video: &Path, others: &str, problem: &str) -> String {
     )
 }
 
+/// The frame-reading palette of a manifest palette: both grey palettes read
+/// as grey (black-hot is turned over by the classifier), a colour palette as
+/// itself (inverted to hotter = brighter).
+fn camera_palette(p: orchard_formats::Palette) -> Palette {
+    match p {
+        orchard_formats::Palette::WhiteHot | orchard_formats::Palette::BlackHot => Palette::Grey,
+        orchard_formats::Palette::IronRed => Palette::IronRed,
+        orchard_formats::Palette::Rainbow => Palette::Rainbow,
+        orchard_formats::Palette::Turbo => Palette::Turbo,
+    }
+}
+
 fn stitch_warnings(warnings: &mut Vec<String>, run: &str, r: &StitchResult) {
     warnings.extend(r.warnings.iter().map(|w| format!("{run} stitch: {w}")));
 }
@@ -327,13 +339,14 @@ fn prepare_row(
         ..cfg.stitch.clone()
     };
     // A run is a video or stills (FORMATS.md 5.1); FLIR stills are converted
-    // at the row's standoff; the manifest's grey palette refuses colour input.
+    // at the row's standoff; frames in another palette than the manifest's
+    // are refused (a mismatch is an error, not a guess).
     let source_opts = SourceOptions {
         radiometry: RadiometryOptions {
             object_distance_m: Some(row.standoff_ft * 0.3048),
             ..RadiometryOptions::default()
         },
-        expected_palette: Some(Palette::Grey),
+        expected_palette: Some(camera_palette(manifest.camera.palette)),
         check_video_palette: true,
     };
     // The visible-light video is colour by nature: its luma is used, no

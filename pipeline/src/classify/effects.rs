@@ -380,7 +380,7 @@ fn reference_difference(
 /// The grey direction of "toward the water temperature" for a polarity and palette.
 pub(super) fn water_sign(polarity: SprayPolarity, palette: Palette) -> f32 {
     let colder = polarity == SprayPolarity::Cooling;
-    let white_hot = palette == Palette::WhiteHot;
+    let white_hot = palette.hot_is_bright();
     if colder == white_hot { -1.0 } else { 1.0 }
 }
 
@@ -417,7 +417,7 @@ fn canopy_polarity(input: &RowInput<'_>, d_b: &Array2<f32>) -> Result<CanopyRead
     let m = median(&mut mid, NearestRank).ok_or_else(|| bad(input.id, "no canopy pixels"))?;
     // Grey moves toward the water: negative grey change with white-hot means colder.
     let darker = m < 0.0;
-    let white_hot = input.palette == Palette::WhiteHot;
+    let white_hot = input.palette.hot_is_bright();
     let polarity = if darker == white_hot {
         SprayPolarity::Cooling
     } else {

@@ -261,6 +261,42 @@ fn read_still(path: &Path, options: &SourceOptions) -> Result<Still, Error> {
     }
 }
 
+/// Warnings `"FILE: problem"` of the stills `files`, the same problem of
+/// several files kept once, on its first file, with `" (and N more stills of
+/// this run)"`; other warnings unchanged, in their order.
+fn collapse_per_file(warnings: &[String], files: &[PathBuf]) -> Vec<String> {
+    let names: std::collections::HashSet<String> =
+        files.iter().map(|f| f.display().to_string()).collect();
+    let split = |w: &str| -> Option<(usize, String)> {
+        // The file is the prefix up to a ": " whose left side is a still of the run.
+        w.match_indices(": ")
+            .map(|(i, _)| i)
+            .find(|&i| names.contains(&w[..i]))
+            .map(|i| (i, w[i + 2..].to_string()))
+    };
+    let mut out: Vec<String> = Vec::new();
+    let mut seen: std::collections::HashMap<String, (usize, usize)> =
+        std::collections::HashMap::new();
+    for w in warnings {
+        match split(w) {
+            Some((_, problem)) => match seen.get_mut(&problem) {
+                Some((_, more)) => *more += 1,
+                None => {
+                    seen.insert(problem, (out.len(), 0));
+                    out.push(w.clone());
+                }
+            },
+            None => out.push(w.clone()),
+        }
+    }
+    for (at, more) in seen.into_values() {
+        if more > 0 {
+            out[at].push_str(&format!(" (and {more} more stills of this run)"));
+        }
+    }
+    out
+}
+
 /// An 8-bit picture (grey or a colour palette) to grey levels.
 fn read_picture(path: &Path, options: &SourceOptions, why: &str) -> Result<Still, Error> {
     let img = image::open(path).map_err(|e| Error::BadInput {
@@ -449,9 +485,14 @@ impl FrameSource {
         }
     }
 
-    /// Problems met so far (lost video frames, still warnings), each naming the file.
+    /// Problems met so far (lost video frames, still warnings), each naming the
+    /// file; the same problem of many stills of a run is one warning naming
+    /// the first still and how many more have it.
     pub(super) fn warnings(&self) -> Vec<String> {
-        let mut w = self.warnings.clone();
+        let mut w = match &self.kind {
+            Kind::Stills { files, .. } => collapse_per_file(&self.warnings, files),
+            Kind::Video { .. } => self.warnings.clone(),
+        };
         if let Kind::Video { reader, .. } = &self.kind {
             w.extend(reader.warnings().iter().cloned());
         }
@@ -541,5 +582,27 @@ mod tests {
         let c = WorkingScale::of_first_frame(&[5.0; 16]);
         assert_eq!(c.to_working(5.0), 127.5);
         assert_eq!(c.to_units(127.5), 5.0);
+    }
+
+    #[test]
+    fn the_same_problem_of_many_stills_is_one_warning() {
+        let files: Vec<PathBuf> = (0..4)
+            .map(|k| PathBuf::from(format!("run/f{k}.png")))
+            .collect();
+        let w = vec![
+            "run/f0.png: no radiometry".to_string(),
+            "run/f1.png: no radiometry".to_string(),
+            "run/f1.png: constant image".to_string(),
+            "something else: no radiometry".to_string(),
+            "run/f3.png: no radiometry".to_string(),
+        ];
+        assert_eq!(
+            collapse_per_file(&w, &files),
+            [
+                "run/f0.png: no radiometry (and 2 more stills of this run)",
+                "run/f1.png: constant image",
+                "something else: no radiometry",
+            ]
+        );
     }
 }
