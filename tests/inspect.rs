@@ -377,10 +377,32 @@ fn recolour_to_stills(src: &Path, dst: &Path, palette: orchard_camera::palette::
     }
 }
 
+/// Rewrites the grey video `src` through `palette`'s colour ramp into the
+/// H.264 (yuv420p) video `dst`, as a camera set to that palette records.
+fn recolour_video(src: &Path, dst: &Path, palette: orchard_camera::palette::Palette) {
+    use orchard_pipeline::video::{FrameKind, FrameReader, Mp4Writer, WriterConfig};
+    let mut reader = FrameReader::open(src).expect("the rendered video opens");
+    let (w, h) = (reader.width() as u32, reader.height() as u32);
+    let cfg = WriterConfig {
+        kind: FrameKind::Rgb,
+        ..WriterConfig::default()
+    };
+    let mut writer = Mp4Writer::create_with(dst, w, h, &cfg).expect("writer");
+    while let Some(f) = reader.next_frame().expect("decodes") {
+        let rgb: Vec<u8> = f
+            .data
+            .iter()
+            .flat_map(|&g| palette.color(f64::from(g) / 255.0))
+            .collect();
+        writer.push(&rgb).expect("frame written");
+    }
+    writer.finish().expect("video finished");
+}
+
 /// A flight saved as ironred stills (issue 13.2): every frame of a rendered
 /// flight's three runs through the ironred ramp. With `palette = "ironred"`
 /// in the manifest it gives the grey video flight's fault calls and spray
-/// direction; with `palette = "white-hot"` the row fails with a palette
+/// direction, and so does the same flight as ironred H.264 video; with `palette = "white-hot"` the row fails with a palette
 /// mismatch naming the still and the palette found (exit 3).
 #[cfg(feature = "camera")]
 #[test]
@@ -434,6 +456,42 @@ fn an_ironred_flight_inspects_like_the_grey_one_and_a_wrong_palette_is_an_error(
         report["rows"][0]["warnings"]
     );
     assert_eq!(report["spray_polarity"], grey["spray_polarity"]);
+    // The same flight recorded as ironred H.264 video: the same calls.
+    let mut vtext = std::fs::read_to_string(flight.join("flight.toml")).expect("flight.toml");
+    for run in ["clear", "baseline", "inspection"] {
+        recolour_video(
+            &flight.join(format!("A-{run}.mp4")),
+            &flight.join(format!("A-{run}-ironred.mp4")),
+            orchard_camera::palette::Palette::IronRed,
+        );
+        vtext = vtext.replace(
+            &format!("\"A-{run}.mp4\""),
+            &format!("\"A-{run}-ironred.mp4\""),
+        );
+    }
+    let video = flight.join("video.toml");
+    std::fs::write(
+        &video,
+        vtext.replace("palette = \"white-hot\"", "palette = \"ironred\""),
+    )
+    .expect("write");
+    let vout = tmp.path().join("video");
+    run_ok(&[
+        "inspect",
+        video.to_str().expect("utf-8"),
+        "--out",
+        vout.to_str().expect("utf-8"),
+    ]);
+    let vreport: Value =
+        serde_json::from_str(&std::fs::read_to_string(vout.join("report.json")).expect("json"))
+            .expect("report.json");
+    assert_eq!(
+        faults(&vreport),
+        faults(&grey),
+        "{:#}",
+        vreport["rows"][0]["warnings"]
+    );
+    assert_eq!(vreport["spray_polarity"], grey["spray_polarity"]);
     let w = tmp.path().join("w");
     let o = run(&[
         "inspect",

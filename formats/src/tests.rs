@@ -94,11 +94,7 @@ fn bad_values_are_rejected() {
         ("spacing_ft = 6.0", "spacing_ft = 0.0", "spacing"),
         ("count = 13", "count = 0", "count"),
         ("id = \"B\"", "id = \"A\"", "duplicate row id"),
-        (
-            "palette = \"white-hot\"",
-            "palette = \"rainbow\"",
-            "rainbow",
-        ),
+        ("palette = \"white-hot\"", "palette = \"sepia\"", "sepia"),
     ] {
         let text = MANIFEST.replacen(from, to, 1);
         let err = Manifest::from_toml_str(&text).expect_err(to);

@@ -18,7 +18,9 @@
 //!   first one's size and unit.
 //! - **Videos** are the luma plane (8-bit grey). When the run is expected in a
 //!   colour palette, or [`SourceOptions::check_video_palette`] is set, the
-//!   first frame's colours are checked against the expectation too.
+//!   first frame's colours are checked against the expectation too; a video
+//!   in a known colour palette is then read in RGB and every frame inverted
+//!   through that palette (its luma is not monotonic in temperature).
 //! - **Working scale.** The stitcher's stages treat values at or below 2 and at or
 //!   above 253 as clipped (the AGC's ends). Grey inputs keep their grey levels.
 //!   Radiometric values are mapped by one affine map per run (the first
@@ -158,6 +160,8 @@ enum Kind {
         // Boxed: the reader is ~600 bytes, the stills variant a few words.
         reader: Box<FrameReader>,
         grey: GrayFrame,
+        /// A colour palette the frames are inverted through (`None`: luma).
+        colour: Option<Palette>,
     },
     Stills {
         files: Vec<PathBuf>,
@@ -374,18 +378,13 @@ impl FrameSource {
         let (w, h) = (reader.width(), reader.height());
         let mut warnings = Vec::new();
         let colour_expected = options.expected_palette.is_some_and(|p| p != Palette::Grey);
+        let mut colour = None;
         if colour_expected || options.check_video_palette {
             let rgb = orchard_video::first_frame_rgb(path)?;
             let (palette, _, w) = scalar_of_rgb(path, &rgb.data, options.expected_palette)?;
             warnings.extend(w);
             if palette != Palette::Grey {
-                return Err(Error::BadInput {
-                    path: path.to_path_buf(),
-                    reason: format!(
-                        "the video is in the {} colour palette: stitching colour video is not supported yet (its luma is not monotonic in temperature); export it in a grey (white-hot) palette or as radiometric stills",
-                        palette.name()
-                    ),
-                });
+                colour = Some(palette);
             }
         }
         Ok(Self {
@@ -393,6 +392,7 @@ impl FrameSource {
             kind: Kind::Video {
                 reader: Box::new(reader),
                 grey: GrayFrame::empty(),
+                colour,
             },
             w,
             h,
@@ -507,7 +507,11 @@ impl FrameSource {
     pub(super) fn next_frame_into(&mut self, frame: &mut Frame) -> Result<bool, Error> {
         let scale = self.scale;
         match &mut self.kind {
-            Kind::Video { reader, grey } => {
+            Kind::Video {
+                reader,
+                grey,
+                colour: None,
+            } => {
                 if !reader.next_frame_into(grey)? {
                     return Ok(false);
                 }
@@ -515,6 +519,24 @@ impl FrameSource {
                 frame.t_s = grey.t_s;
                 frame.data.clear();
                 frame.data.extend(grey.data.iter().map(|&v| f32::from(v)));
+                Ok(true)
+            }
+            Kind::Video {
+                reader,
+                colour: Some(p),
+                ..
+            } => {
+                let Some(rgb) = reader.next_rgb_frame()? else {
+                    return Ok(false);
+                };
+                frame.index = rgb.index;
+                frame.t_s = rgb.t_s;
+                frame.data.clear();
+                frame.data.extend(
+                    palette::invert(&rgb.data, *p)
+                        .into_iter()
+                        .map(|v| v * 255.0),
+                );
                 Ok(true)
             }
             Kind::Stills {
