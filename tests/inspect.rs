@@ -423,22 +423,6 @@ fn an_ironred_flight_inspects_like_the_grey_one_and_a_wrong_palette_is_an_error(
     assert!(text.contains("palette = \"white-hot\""), "{text}");
     let wrong = flight.join("wrong.toml");
     std::fs::write(&wrong, &text).expect("write");
-    let colour = flight.join("ironred.toml");
-    std::fs::write(
-        &colour,
-        text.replace("palette = \"white-hot\"", "palette = \"ironred\""),
-    )
-    .expect("write");
-    let out = tmp.path().join("ironred");
-    run_ok(&[
-        "inspect",
-        colour.to_str().expect("utf-8"),
-        "--out",
-        out.to_str().expect("utf-8"),
-    ]);
-    let report: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("json"))
-            .expect("report.json");
     let faults = |r: &Value| -> Vec<(String, String)> {
         r["rows"][0]["emitters"]
             .as_array()
@@ -449,49 +433,38 @@ fn an_ironred_flight_inspects_like_the_grey_one_and_a_wrong_palette_is_an_error(
             .collect()
     };
     assert!(!faults(&grey).is_empty(), "the grey flight has faults");
-    assert_eq!(
-        faults(&report),
-        faults(&grey),
-        "{:#}",
-        report["rows"][0]["warnings"]
-    );
-    assert_eq!(report["spray_polarity"], grey["spray_polarity"]);
-    // The same flight recorded as ironred H.264 video: the same calls.
+    // `manifest` with the ironred palette: the grey flight's calls and direction.
+    let same_as_grey = |manifest: &str, name: &str| {
+        let path = flight.join(format!("{name}.toml"));
+        let text = manifest.replace("palette = \"white-hot\"", "palette = \"ironred\"");
+        std::fs::write(&path, text).expect("write");
+        let out = tmp.path().join(name);
+        run_ok(&[
+            "inspect",
+            path.to_str().expect("utf-8"),
+            "--out",
+            out.to_str().expect("utf-8"),
+        ]);
+        let r: Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).expect("json"))
+                .expect("report.json");
+        let why = &r["rows"][0]["warnings"];
+        assert_eq!(faults(&r), faults(&grey), "{name}: {why:#}");
+        assert_eq!(r["spray_polarity"], grey["spray_polarity"], "{name}");
+    };
+    same_as_grey(&text, "stills");
+    // The same flight recorded as ironred H.264 video.
     let mut vtext = std::fs::read_to_string(flight.join("flight.toml")).expect("flight.toml");
     for run in ["clear", "baseline", "inspection"] {
+        let (from, to) = (format!("A-{run}.mp4"), format!("A-{run}-ironred.mp4"));
         recolour_video(
-            &flight.join(format!("A-{run}.mp4")),
-            &flight.join(format!("A-{run}-ironred.mp4")),
+            &flight.join(&from),
+            &flight.join(&to),
             orchard_camera::palette::Palette::IronRed,
         );
-        vtext = vtext.replace(
-            &format!("\"A-{run}.mp4\""),
-            &format!("\"A-{run}-ironred.mp4\""),
-        );
+        vtext = vtext.replace(&format!("\"{from}\""), &format!("\"{to}\""));
     }
-    let video = flight.join("video.toml");
-    std::fs::write(
-        &video,
-        vtext.replace("palette = \"white-hot\"", "palette = \"ironred\""),
-    )
-    .expect("write");
-    let vout = tmp.path().join("video");
-    run_ok(&[
-        "inspect",
-        video.to_str().expect("utf-8"),
-        "--out",
-        vout.to_str().expect("utf-8"),
-    ]);
-    let vreport: Value =
-        serde_json::from_str(&std::fs::read_to_string(vout.join("report.json")).expect("json"))
-            .expect("report.json");
-    assert_eq!(
-        faults(&vreport),
-        faults(&grey),
-        "{:#}",
-        vreport["rows"][0]["warnings"]
-    );
-    assert_eq!(vreport["spray_polarity"], grey["spray_polarity"]);
+    same_as_grey(&vtext, "video");
     let w = tmp.path().join("w");
     let o = run(&[
         "inspect",
