@@ -359,17 +359,20 @@ fn demo_imports_its_flight_and_puts_its_five_faults_on_the_map() {
     assert!(stdout.contains("5 fault(s) on the map"), "{stdout}");
 }
 
+/// Grey levels through `palette`'s colour ramp, interleaved RGB.
+fn in_palette(grey: &[u8], palette: orchard_camera::palette::Palette) -> Vec<u8> {
+    grey.iter()
+        .flat_map(|&g| palette.color(f64::from(g) / 255.0))
+        .collect()
+}
+
 /// Every frame of the grey video `src` through `palette`'s colour ramp as an
 /// RGB PNG still `dst/f%04d.png` (what a camera set to that palette saves).
 fn recolour_to_stills(src: &Path, dst: &Path, palette: orchard_camera::palette::Palette) {
     std::fs::create_dir_all(dst).expect("folder");
     let mut reader = orchard_pipeline::video::FrameReader::open(src).expect("the video opens");
     while let Some(f) = reader.next_frame().expect("decodes") {
-        let rgb: Vec<u8> = f
-            .data
-            .iter()
-            .flat_map(|&g| palette.color(f64::from(g) / 255.0))
-            .collect();
+        let rgb = in_palette(&f.data, palette);
         image::RgbImage::from_raw(f.width as u32, f.height as u32, rgb)
             .expect("frame size")
             .save(dst.join(format!("f{:04}.png", f.index)))
@@ -389,11 +392,7 @@ fn recolour_video(src: &Path, dst: &Path, palette: orchard_camera::palette::Pale
     };
     let mut writer = Mp4Writer::create_with(dst, w, h, &cfg).expect("writer");
     while let Some(f) = reader.next_frame().expect("decodes") {
-        let rgb: Vec<u8> = f
-            .data
-            .iter()
-            .flat_map(|&g| palette.color(f64::from(g) / 255.0))
-            .collect();
+        let rgb = in_palette(&f.data, palette);
         writer.push(&rgb).expect("frame written");
     }
     writer.finish().expect("video finished");

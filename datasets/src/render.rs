@@ -684,7 +684,7 @@ impl Agc {
         let lut: Vec<u8> = (0..=STEPS)
             .map(|k| {
                 let g = (255.0 * (k as f64 / STEPS as f64).powf(self.gamma)).round() as u8;
-                if self.palette == Palette::BlackHot {
+                if !self.palette.hot_is_bright() {
                     255 - g
                 } else {
                     g
@@ -739,7 +739,7 @@ impl Agc {
             let a = f - i as f64;
             let g = (map[i] + a * (map[i + 1] - map[i])).clamp(0.0, 1.0);
             let v = (255.0 * g).round() as u8;
-            *o = if self.palette == Palette::BlackHot {
+            *o = if !self.palette.hot_is_bright() {
                 255 - v
             } else {
                 v

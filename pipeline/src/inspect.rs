@@ -356,15 +356,10 @@ fn prepare_row(
         check_video_palette: false,
         ..source_opts.clone()
     };
-    let stitch = |video: &Path, run: &'static str| {
+    let stitch = |video: &Path, run: &'static str, opts: &SourceOptions| {
         let path = Manifest::resolve(manifest_path, video);
         let task = progress.task(&format!("row {} {run}", row.id));
         let cb = |done: u64, total: u64| task.update(done, total);
-        let opts = if run == "rgb" {
-            &visible_opts
-        } else {
-            &source_opts
-        };
         stitch_path(&path, &stitch_cfg, opts, &cb)
             .map_err(|e| format!("{run} video {}: {e}", video.display()))
     };
@@ -376,13 +371,16 @@ fn prepare_row(
     // where one decode waited for a free worker). Peak memory is about the
     // sum of the single stitches.
     let (insp, rgb, base, clear) = std::thread::scope(|scope| {
-        let rgb = row.rgb.as_ref().map(|v| scope.spawn(|| stitch(v, "rgb")));
-        let base = scope.spawn(|| stitch(&row.baseline, "baseline"));
+        let rgb = row
+            .rgb
+            .as_ref()
+            .map(|v| scope.spawn(|| stitch(v, "rgb", &visible_opts)));
+        let base = scope.spawn(|| stitch(&row.baseline, "baseline", &source_opts));
         let clear = row
             .clear
             .as_ref()
-            .map(|c| scope.spawn(|| stitch(c, "clear")));
-        let insp = stitch(&row.inspection, "inspection");
+            .map(|c| scope.spawn(|| stitch(c, "clear", &source_opts)));
+        let insp = stitch(&row.inspection, "inspection", &source_opts);
         let join = |h: std::thread::ScopedJoinHandle<'_, Result<StitchResult, String>>| {
             h.join()
                 .unwrap_or_else(|_| Err("the stitching thread panicked".to_string()))

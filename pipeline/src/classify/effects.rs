@@ -273,7 +273,7 @@ fn reference_difference(
     reference: ArrayView2<'_, f32>,
     palette: Palette,
 ) -> Result<ReferenceDifference, Error> {
-    let black_hot = palette == Palette::BlackHot;
+    let black_hot = !palette.hot_is_bright();
     // Rows that both runs cover over a fair share of the row: the registered
     // runs need not span the same heights.
     let rows: Vec<usize> = (0..run.nrows())
